@@ -1,0 +1,35 @@
+# SRefiner: set-up, tests and serving. Every target creates/updates .venv first.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+DATA_ROOT ?= ../shared/data/interaction
+STAMP := $(VENV)/.installed
+
+.PHONY: install test serve lint protos image image-test clean-cache
+
+$(BIN)/python:
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+
+# torch is pinned to the local CPU wheel: anything else downloads a multi-GB CUDA build.
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q -e '.[serve,train,dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+protos: install
+	$(BIN)/python scripts/gen_protos.py
+
+test: install
+	$(BIN)/python -m pytest -q tests
+
+lint: install
+	$(BIN)/ruff check model service tests scripts
+
+serve: install
+	$(BIN)/srefiner serve --host 127.0.0.1 --port 50051 --metrics-port 9464
+
+clean-cache:
+	rm -rf .cache

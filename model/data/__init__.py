@@ -1,0 +1,1 @@
+"""Scenes from raw recordings: schema, readers, cache, collate."""

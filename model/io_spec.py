@@ -1,0 +1,117 @@
+"""The one source of every constant and of the ONNX tensor contract (torch-free).
+
+Imported by the data pipeline, the networks, the exporter and the service. The service checks the loaded
+ONNX models against `BASELINE_CONTRACT` / `REFINER_CONTRACT` at start.
+
+Frames and units: all tensors are in one *scene frame* (metres, a translation of the map frame; no
+rotation), headings in radians, time steps 0.1 s apart. Axis names: B scenes, A agents, K joint modes
+(mode k of every agent forms one predicted world), H observed steps (present is the last), T future steps,
+L lanes, P points per lane.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Final
+
+# --- time --------------------------------------------------------------------------------------------
+DT: Final[float] = 0.1  # seconds between steps (10 Hz)
+HIST_STEPS: Final[int] = 10  # observed steps including the present (INTERACTION)
+FUT_STEPS: Final[int] = 30  # predicted steps (INTERACTION)
+WINDOW_STRIDE: Final[int] = 10  # frames between window starts
+MIN_SCORED_AGENTS: Final[int] = 2  # windows with fewer scored agents are dropped
+AV2_HIST_STEPS: Final[int] = 50
+AV2_FUT_STEPS: Final[int] = 60
+
+# --- modes -------------------------------------------------------------------------------------------
+NUM_MODES: Final[int] = 6
+
+# --- lanes -------------------------------------------------------------------------------------------
+LANE_MAX_LENGTH: Final[float] = 20.0  # metres; longer centerlines are cut into pieces of at most this
+LANE_POINTS: Final[int] = 10  # points per lane piece (about 2 m spacing at the maximum length)
+LANE_ATTRS: Final[tuple[str, ...]] = (
+    "width",  # metres, mean distance between the left and right bounds
+    "one_way",  # 1.0 if the lanelet is one-way
+    "intersection",  # 1.0 if the lanelet lies in an intersection area (conflicting lanelets / virtual bounds)
+    "subtype_road",  # one-hot lanelet subtype
+    "subtype_highway",
+    "subtype_other",
+)
+LANE_ATTR_DIM: Final[int] = len(LANE_ATTRS)
+SCENE_LANE_RADIUS: Final[float] = 60.0  # metres; lanes with a point this close to an agent's present position
+MAX_SCENE_LANES: Final[int] = 256  # cap on lanes stored per scene (nearest first)
+
+# --- neighbourhoods (paper defaults) -----------------------------------------------------------------
+TT_RADIUS: Final[float] = 50.0  # trajectory-trajectory radius tau_a, metres
+TL_RADIUS: Final[float] = 10.0  # trajectory-lane radius tau_l, metres
+LANE_TOPK: Final[int] = 8  # lanes gathered per trajectory (top-k nearest), flat in map size
+BASELINE_LANE_TOPK: Final[int] = 16  # lanes gathered per agent by the baseline encoder
+BRAID_EPS: Final[float] = 2.0  # metres, braid-topology threshold epsilon (about one vehicle width)
+REFINE_ITERS: Final[int] = 3  # iterations I
+
+# --- service limits ----------------------------------------------------------------------------------
+MAX_AGENTS: Final[int] = 128  # per scene
+MAX_LANES: Final[int] = 1024  # per scene
+MAX_SCENES_PER_REQUEST: Final[int] = 64
+
+# --- ONNX contract -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TensorSpec:
+    """One named tensor: dtype and axes (a str is a dynamic axis name, an int a fixed size)."""
+
+    name: str
+    dtype: str  # numpy dtype name: "float32" or "bool"
+    axes: tuple[str | int, ...]
+
+
+@dataclass(frozen=True)
+class ModelContract:
+    """The inputs and outputs an exported model must have, in order."""
+
+    name: str
+    inputs: tuple[TensorSpec, ...]
+    outputs: tuple[TensorSpec, ...]
+
+    def dynamic_axes(self) -> dict[str, dict[int, str]]:
+        """`torch.onnx.export` style dynamic-axes map for every tensor."""
+        return {
+            t.name: {i: a for i, a in enumerate(t.axes) if isinstance(a, str)}
+            for t in (*self.inputs, *self.outputs)
+        }
+
+
+_LANES = (
+    TensorSpec("lanes", "float32", ("B", "L", LANE_POINTS, 2)),
+    TensorSpec("lane_attr", "float32", ("B", "L", LANE_ATTR_DIM)),
+    TensorSpec("lane_mask", "bool", ("B", "L")),
+)
+_AGENTS = (
+    TensorSpec("pose", "float32", ("B", "A", 3)),  # present x, y, heading
+    TensorSpec("agent_mask", "bool", ("B", "A")),
+)
+
+BASELINE_CONTRACT: Final[ModelContract] = ModelContract(
+    name="baseline",
+    inputs=(
+        TensorSpec("hist_xy", "float32", ("B", "A", HIST_STEPS, 2)),
+        TensorSpec("hist_mask", "bool", ("B", "A", HIST_STEPS)),
+        *_AGENTS,
+        *_LANES,
+    ),
+    outputs=(
+        TensorSpec("modes", "float32", ("B", "A", NUM_MODES, FUT_STEPS, 2)),
+        TensorSpec("mode_logits", "float32", ("B", NUM_MODES)),
+    ),
+)
+
+REFINER_CONTRACT: Final[ModelContract] = ModelContract(
+    name="refiner",
+    inputs=(
+        TensorSpec("modes", "float32", ("B", "A", NUM_MODES, FUT_STEPS, 2)),
+        *_AGENTS,
+        *_LANES,
+    ),
+    outputs=(TensorSpec("refined", "float32", ("B", "A", NUM_MODES, FUT_STEPS, 2)),),
+)
