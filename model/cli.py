@@ -1,0 +1,53 @@
+"""`srefiner` console script: one subcommand per task, each registered by its own module.
+
+Modules are imported lazily so that `srefiner serve` never imports torch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+# subcommand -> module exposing `register(subparsers)`; each module's parser sets `func`.
+COMMANDS: dict[str, str] = {
+    "data": "model.data.commands",
+    "train-baseline": "model.baseline.commands",
+    "predict-cache": "model.baseline.commands",
+    "physics": "model.physics",
+    "train-refiner": "model.refiner.commands",
+    "ablations": "model.refiner.commands",
+    "evaluate": "model.evaluate",
+    "plot": "model.plot",
+    "export": "model.export",
+    "bench": "model.bench",
+    "serve": "service.cli",
+    "refine": "service.client_cli",
+    "predict": "service.client_cli",
+    "loadtest": "service.loadtest",
+}
+
+
+def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="srefiner", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    wanted = argv[0] if argv and argv[0] in COMMANDS else None
+    modules = [COMMANDS[wanted]] if wanted else sorted(set(COMMANDS.values()))
+    for name in dict.fromkeys(modules):
+        try:
+            importlib.import_module(name).register(sub)
+        except ImportError as e:  # a missing extra (e.g. torch in the serving image) hides those commands
+            if wanted:
+                raise SystemExit(f"srefiner {wanted}: cannot load {name}: {e}") from e
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser(argv).parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
