@@ -1,0 +1,68 @@
+"""`srefiner train-baseline` and `srefiner predict-cache`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+from pathlib import Path
+
+from model.cli_args import add_data_args, take
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train-baseline", help="train the joint baseline forecaster (resumable)")
+    add_data_args(p)
+    p.add_argument("--out", type=Path, default=Path("runs/baseline"), help="checkpoints and log.jsonl")
+    p.add_argument("--epochs", type=int, default=10)
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    p.add_argument("--max-train-scenes", type=int, default=0, help="0 = all (for smoke runs)")
+    p.add_argument("--max-val-scenes", type=int, default=0, help="0 = all")
+    p.set_defaults(func=train_main)
+
+    q = sub.add_parser("predict-cache", help="cache the baseline's K joint modes for every scene of both splits")
+    add_data_args(q)
+    q.add_argument("--checkpoint", type=Path, default=Path("artifacts/baseline.pt"))
+    q.add_argument("--pred-dir", type=Path, default=Path(".cache/predictions/baseline"))
+    q.add_argument("--threads", type=int, default=2)
+    q.set_defaults(func=predict_cache_main)
+
+
+def train_main(args: argparse.Namespace) -> int:
+    from model.baseline.train import TrainConfig, Trainer, batch_indices, validate
+    from model.data.dataset import SceneDataset, iter_batches
+    from model.data.split import train_recordings, val_recordings
+
+    train = take(SceneDataset(args.cache_dir, train_recordings(args.data_root), args.data_root), args.max_train_scenes)
+    val = take(SceneDataset(args.cache_dir, val_recordings(args.data_root), args.data_root), args.max_val_scenes)
+    cfg = replace(TrainConfig(), epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, threads=args.threads)
+    steps = -(-len(train) // cfg.batch_size)
+    trainer = Trainer(cfg, args.out, steps)
+    if args.resume and trainer.resume():
+        print(f"resumed at epoch {trainer.epoch} step {trainer.step}")
+    print(f"train scenes {len(train)}, val scenes {len(val)}, {steps} steps/epoch")
+    while trainer.epoch < cfg.epochs:
+        batches = batch_indices(train.num_agents(), cfg.batch_size, seed=cfg.seed + trainer.epoch)
+        skip = trainer.step - trainer.epoch * steps
+        rate = trainer.train_epoch(train, batches, skip)
+        metrics = validate(trainer.model, iter_batches(val, 64, shuffle=False, seed=0))
+        trainer.epoch += 1
+        record = {"epoch": trainer.epoch, "step": trainer.step, "scenes_per_s": rate,
+                  "train_seconds": trainer.train_seconds, "val": metrics}
+        trainer.log(record)
+        print(json.dumps(record))
+        if metrics["minJointFDE"] < trainer.best_fde:
+            trainer.best_fde = metrics["minJointFDE"]
+            trainer.save("best", {"val_metrics": metrics, "val_recordings": list(val_recordings(args.data_root))})
+        trainer.save("last")
+    return 0
+
+
+def predict_cache_main(args: argparse.Namespace) -> int:
+    from model.baseline.predict import cache_predictions
+
+    cache_predictions(args)
+    return 0

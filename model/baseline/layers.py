@@ -1,0 +1,89 @@
+"""Building blocks of the baseline: local frames, relative-pose features, world-shared relative attention."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+
+class MLP(nn.Sequential):
+    """Linear -> LayerNorm -> ReLU -> Linear."""
+
+    def __init__(self, d_in: int, d_hidden: int, d_out: int) -> None:
+        super().__init__(nn.Linear(d_in, d_hidden), nn.LayerNorm(d_hidden), nn.ReLU(), nn.Linear(d_hidden, d_out))
+
+
+def rotation(theta: Tensor) -> tuple[Tensor, Tensor]:
+    return torch.cos(theta), torch.sin(theta)
+
+
+def to_local(xy: Tensor, pose: Tensor) -> Tensor:
+    """Points (..., 2) in the scene frame -> frame of `pose` (..., 3) = (x, y, heading), broadcastable."""
+    c, s = rotation(pose[..., 2])
+    dx, dy = xy[..., 0] - pose[..., 0], xy[..., 1] - pose[..., 1]
+    return torch.stack([c * dx + s * dy, -s * dx + c * dy], dim=-1)
+
+
+def to_scene(xy: Tensor, pose: Tensor) -> Tensor:
+    """Inverse of `to_local`."""
+    c, s = rotation(pose[..., 2])
+    x, y = xy[..., 0], xy[..., 1]
+    return torch.stack([c * x - s * y + pose[..., 0], s * x + c * y + pose[..., 1]], dim=-1)
+
+
+def rel_pose_features(ref: Tensor, other: Tensor) -> Tensor:
+    """Pose `other` seen from `ref` (both (..., 3), broadcast): (x, y, cos dpsi, sin dpsi, distance)."""
+    local = to_local(other[..., :2], ref)
+    dpsi = other[..., 2] - ref[..., 2]
+    dist = torch.linalg.vector_norm(local, dim=-1)
+    return torch.cat([local, torch.cos(dpsi).unsqueeze(-1), torch.sin(dpsi).unsqueeze(-1), dist.unsqueeze(-1)], -1)
+
+
+def gather_topk_lanes(xy: Tensor, lanes: Tensor, lane_mask: Tensor, k: int) -> tuple[Tensor, Tensor, Tensor]:
+    """The k lanes nearest to each point (by nearest lane point).
+
+    Args:
+        xy: (B, A, 2) query points; lanes: (B, L, P, 2); lane_mask: (B, L).
+    Returns:
+        idx (B, A, k) lane indices, dist (B, A, k) metres, valid (B, A, k); k is clipped to L.
+    """
+    d = torch.linalg.vector_norm(xy[:, :, None, None, :] - lanes[:, None], dim=-1).amin(-1)  # (B, A, L)
+    d = torch.where(lane_mask.unsqueeze(1), d, torch.full_like(d, 1e6))
+    k = min(k, lanes.shape[1])
+    dist, idx = torch.topk(d, k, dim=-1, largest=False)
+    return idx, dist, dist < 1e5
+
+
+class RelativeAttention(nn.Module):
+    """Multi-head attention of queries in W worlds over keys made of a world-shared pair term and,
+    optionally, a world-specific node term: key_ij = node_j (per world) + pair_ij (shared).
+
+    Shapes: x (B, W, A, D); pair (B, A, J, D); node (B, W, J, D) or None; mask (B, A, J) bool.
+    Returns (B, W, A, D). A row with no valid key gets zeros.
+    """
+
+    def __init__(self, width: int, heads: int) -> None:
+        super().__init__()
+        self.h, self.d = heads, width // heads
+        self.q = nn.Linear(width, width)
+        self.k_pair, self.v_pair = nn.Linear(width, width), nn.Linear(width, width)
+        self.k_node, self.v_node = nn.Linear(width, width, bias=False), nn.Linear(width, width, bias=False)
+        self.out = nn.Linear(width, width)
+
+    def _split(self, t: Tensor) -> Tensor:
+        return t.view(*t.shape[:-1], self.h, self.d)
+
+    def forward(self, x: Tensor, pair: Tensor, mask: Tensor, node: Tensor | None = None) -> Tensor:
+        q = self._split(self.q(x)) * self.d**-0.5  # (B, W, A, h, d)
+        kp, vp = self._split(self.k_pair(pair)), self._split(self.v_pair(pair))  # (B, A, J, h, d)
+        logits = torch.einsum("bwihd,bijhd->bwhij", q, kp)
+        if node is not None:
+            kn, vn = self._split(self.k_node(node)), self._split(self.v_node(node))  # (B, W, J, h, d)
+            logits = logits + torch.einsum("bwihd,bwjhd->bwhij", q, kn)
+        m = mask.unsqueeze(1).unsqueeze(2)  # (B, 1, 1, A, J)
+        logits = logits.masked_fill(~m, -1e9)
+        attn = torch.softmax(logits, dim=-1) * m.to(logits.dtype)
+        out = torch.einsum("bwhij,bijhd->bwihd", attn, vp)
+        if node is not None:
+            out = out + torch.einsum("bwhij,bwjhd->bwihd", attn, vn)
+        return self.out(out.flatten(-2))

@@ -1,0 +1,35 @@
+"""Joint winner-takes-all loss of the baseline (outside the network)."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+
+def joint_displacement(modes: Tensor, fut_xy: Tensor, fut_mask: Tensor) -> Tensor:
+    """Mean displacement per world over every valid (agent, step).
+
+    Args:
+        modes (B, A, K, T, 2), fut_xy (B, A, T, 2), fut_mask (B, A, T) bool (False for padded agents).
+    Returns:
+        (B, K) metres.
+    """
+    err = torch.linalg.vector_norm(modes - fut_xy.unsqueeze(2), dim=-1)  # (B, A, K, T)
+    m = fut_mask.unsqueeze(2).to(err.dtype)
+    return (err * m).sum(dim=(1, 3)) / m.sum(dim=(1, 3)).clamp(min=1.0)
+
+
+def joint_wta_loss(
+    modes: Tensor, logits: Tensor, fut_xy: Tensor, fut_mask: Tensor, score_weight: float = 0.1
+) -> tuple[Tensor, dict[str, float]]:
+    """Huber regression of the best joint world (by mean displacement) plus cross-entropy on world scores."""
+    with torch.no_grad():
+        best = joint_displacement(modes, fut_xy, fut_mask).argmin(dim=1)  # (B,)
+    b = torch.arange(modes.shape[0], device=modes.device)
+    chosen = modes[b, :, best]  # (B, A, T, 2)
+    m = fut_mask.unsqueeze(-1).to(modes.dtype)
+    reg = (F.smooth_l1_loss(chosen, fut_xy, reduction="none") * m).sum() / m.sum().clamp(min=1.0)
+    cls = F.cross_entropy(logits, best)
+    loss = reg + score_weight * cls
+    return loss, {"loss": loss.item(), "reg": reg.item(), "cls": cls.item()}

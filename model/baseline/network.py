@@ -1,0 +1,159 @@
+"""Joint baseline forecaster (AutoBots / HiVT flavoured), dense and ONNX-exportable.
+
+Glossary: `a` agents, `l` lanes, `m` modes; `x_a` agent features (B, A, D); `x_l` lane features (B, L, D);
+`r_a2a` relative pose of agent j in agent i's frame (B, A, A, D); `r_l2a` relative pose of a gathered lane in
+the agent's frame (B, A, k, D). Every input feature is expressed in a local frame (agent or lane), so the
+network is invariant to translating and rotating the scene.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+from model import io_spec
+from model.baseline.layers import MLP, RelativeAttention, gather_topk_lanes, rel_pose_features, to_local, to_scene
+
+
+@dataclass(frozen=True)
+class BaselineConfig:
+    """Network hyper-parameters (horizons and K come from io_spec)."""
+
+    width: int = 128
+    heads: int = 8
+    enc_layers: int = 2
+    dec_layers: int = 2
+    lane_topk: int = io_spec.BASELINE_LANE_TOPK
+    agent_radius: float = io_spec.TT_RADIUS
+    dropout: float = 0.0
+
+
+class LaneEncoder(nn.Module):
+    """Lane piece -> feature, in the lane's own frame (centre, direction of first to last point)."""
+
+    def __init__(self, width: int) -> None:
+        super().__init__()
+        self.mlp = MLP(io_spec.LANE_POINTS * 2 + io_spec.LANE_ATTR_DIM, width, width)
+
+    def forward(self, lanes: Tensor, lane_attr: Tensor) -> tuple[Tensor, Tensor]:
+        """lanes (B, L, P, 2), lane_attr (B, L, C) -> features (B, L, D), lane pose (B, L, 3)."""
+        centre = lanes.mean(dim=2)
+        d = lanes[:, :, -1] - lanes[:, :, 0]
+        heading = torch.atan2(d[..., 1], d[..., 0])
+        pose = torch.cat([centre, heading.unsqueeze(-1)], dim=-1)
+        local = to_local(lanes, pose.unsqueeze(2))
+        return self.mlp(torch.cat([local.flatten(2), lane_attr], dim=-1)), pose
+
+
+class HistoryEncoder(nn.Module):
+    """Observed states in the agent frame -> feature."""
+
+    def __init__(self, width: int) -> None:
+        super().__init__()
+        self.mlp = MLP(io_spec.HIST_STEPS * 5, width, width)
+
+    def forward(self, hist_xy: Tensor, hist_mask: Tensor, pose: Tensor) -> Tensor:
+        """hist_xy (B, A, H, 2) scene frame, hist_mask (B, A, H), pose (B, A, 3) -> (B, A, D)."""
+        m = hist_mask.unsqueeze(-1).to(hist_xy.dtype)
+        local = to_local(hist_xy, pose.unsqueeze(2)) * m
+        vel = (local[:, :, 1:] - local[:, :, :-1]) / io_spec.DT * m[:, :, 1:] * m[:, :, :-1]
+        vel = torch.cat([vel[:, :, :1] * 0, vel], dim=2)
+        return self.mlp(torch.cat([local, vel, m], dim=-1).flatten(2))
+
+
+class Block(nn.Module):
+    """Pre-norm relative attention + feed-forward over (B, W, A, D) world features."""
+
+    def __init__(self, width: int, heads: int, dropout: float) -> None:
+        super().__init__()
+        self.norm_q = nn.LayerNorm(width)
+        self.norm_kv = nn.LayerNorm(width)
+        self.attn = RelativeAttention(width, heads)
+        self.norm_ff = nn.LayerNorm(width)
+        self.ff = MLP(width, 2 * width, width)
+        self.drop = nn.Dropout(dropout)
+
+    def forward(self, x: Tensor, pair: Tensor, mask: Tensor, self_attend: bool) -> Tensor:
+        """self_attend: keys are the queries' own worlds (agent-agent); else only `pair` (lanes)."""
+        h = self.norm_q(x)
+        node = self.norm_kv(x) if self_attend else None
+        pair = pair if self_attend else self.norm_kv(pair)
+        x = x + self.drop(self.attn(h, pair, mask, node))
+        return x + self.drop(self.ff(self.norm_ff(x)))
+
+
+class BaselineForecaster(nn.Module):
+    """forward(hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask) -> (modes, mode_logits).
+
+    Inputs follow `io_spec.BASELINE_CONTRACT` (scene frame, metres).
+    Returns:
+        modes: (B, A, K, T, 2) scene frame, metres; mode k of every agent forms joint world k.
+        mode_logits: (B, K) unnormalised world scores.
+    """
+
+    def __init__(self, cfg: BaselineConfig = BaselineConfig()) -> None:
+        super().__init__()
+        d = cfg.width
+        self.cfg = cfg
+        self.hist = HistoryEncoder(d)
+        self.lane = LaneEncoder(d)
+        self.rel_a2a = MLP(5, d, d)
+        self.rel_l2a = MLP(5, d, d)
+        self.null_lane = nn.Parameter(torch.zeros(d))
+        self.enc_lane = nn.ModuleList(Block(d, cfg.heads, cfg.dropout) for _ in range(cfg.enc_layers))
+        self.enc_agent = nn.ModuleList(Block(d, cfg.heads, cfg.dropout) for _ in range(cfg.enc_layers))
+        self.mode_emb = nn.Parameter(torch.randn(io_spec.NUM_MODES, d) * 0.5)
+        self.mode_in = MLP(d, d, d)
+        self.dec_lane = nn.ModuleList(Block(d, cfg.heads, cfg.dropout) for _ in range(cfg.dec_layers))
+        self.dec_agent = nn.ModuleList(Block(d, cfg.heads, cfg.dropout) for _ in range(cfg.dec_layers))
+        self.head = MLP(d, 2 * d, io_spec.FUT_STEPS * 2)
+        self.score = MLP(d, d, 1)
+
+    def _lane_context(self, pose: Tensor, lanes: Tensor, lane_attr: Tensor, lane_mask: Tensor):
+        """Top-k nearest lanes per agent plus a learned null lane: keys (B, A, k+1, D), mask (B, A, k+1)."""
+        x_l, lane_pose = self.lane(lanes, lane_attr)
+        idx, dist, valid = gather_topk_lanes(pose[..., :2], lanes, lane_mask, self.cfg.lane_topk)
+        b = torch.arange(lanes.shape[0], device=lanes.device).view(-1, 1, 1)
+        pair = x_l[b, idx] + self.rel_l2a(rel_pose_features(pose.unsqueeze(2), lane_pose[b, idx]))
+        pair = torch.cat([pair, self.null_lane.expand(*pair.shape[:2], 1, -1)], dim=2)
+        valid = torch.cat([valid & (dist < io_spec.SCENE_LANE_RADIUS), torch.ones_like(valid[..., :1])], dim=2)
+        return pair, valid
+
+    def forward(self, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask):
+        B, A = agent_mask.shape
+        K = io_spec.NUM_MODES
+        x = self.hist(hist_xy, hist_mask, pose).unsqueeze(1)  # (B, 1, A, D)
+        l_pair, l_mask = self._lane_context(pose, lanes, lane_attr, lane_mask)
+        rel_in = rel_pose_features(pose.unsqueeze(2), pose.unsqueeze(1))  # (B, A, A, 5): j seen from i
+        r_a2a = self.rel_a2a(rel_in)
+        eye = torch.eye(A, dtype=torch.bool, device=pose.device).unsqueeze(0)
+        a_mask = (agent_mask.unsqueeze(1) & (rel_in[..., 4] < self.cfg.agent_radius)) | eye
+        for lane_blk, agent_blk in zip(self.enc_lane, self.enc_agent):
+            x = lane_blk(x, l_pair, l_mask, self_attend=False)
+            x = agent_blk(x, r_a2a, a_mask, self_attend=True)
+        x = self.mode_in(x + self.mode_emb.view(1, K, 1, -1))  # (B, K, A, D): one world per mode
+        for lane_blk, agent_blk in zip(self.dec_lane, self.dec_agent):
+            x = lane_blk(x, l_pair, l_mask, self_attend=False)
+            x = agent_blk(x, r_a2a, a_mask, self_attend=True)
+        local = self.head(x).view(B, K, A, io_spec.FUT_STEPS, 2).permute(0, 2, 1, 3, 4)
+        modes = to_scene(local, pose.view(B, A, 1, 1, 3))
+        m = agent_mask.to(x.dtype).view(B, 1, A, 1)
+        pooled = (x * m).sum(2) / m.sum(2).clamp(min=1.0)
+        return modes, self.score(pooled).squeeze(-1)
+
+
+def save_checkpoint(path: Path, model: BaselineForecaster, extra: dict) -> None:
+    torch.save({"config": asdict(model.cfg), "state_dict": model.state_dict(), **extra}, path)
+
+
+def build_from_checkpoint(path: str | Path) -> tuple[BaselineForecaster, dict]:
+    """Load a trained forecaster (eval mode) and its checkpoint metadata."""
+    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    model = BaselineForecaster(BaselineConfig(**ckpt["config"]))
+    model.load_state_dict(ckpt["state_dict"])
+    model.eval()
+    meta = {k: v for k, v in ckpt.items() if k not in ("state_dict", "optimizer", "scheduler")}
+    return model, meta

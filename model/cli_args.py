@@ -1,0 +1,38 @@
+"""Arguments shared by the subcommands that read scenes."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DEFAULT_CACHE = Path(".cache/scenes")
+
+
+def add_data_args(p: argparse.ArgumentParser) -> None:
+    from model.data.interaction import default_data_root
+
+    p.add_argument("--data-root", type=Path, default=default_data_root(), help="INTERACTION layout root")
+    p.add_argument("--cache-dir", type=Path, default=DEFAULT_CACHE, help="scene cache (built when missing)")
+
+
+class Subset:
+    """The first `n` scenes of a dataset (smoke runs); same interface as SceneDataset for training."""
+
+    def __init__(self, dataset, n: int) -> None:  # noqa: ANN001
+        self.dataset, self.n = dataset, min(n, len(dataset))
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i: int):  # noqa: ANN204
+        if not 0 <= i < self.n:
+            raise IndexError(i)
+        return self.dataset[i]
+
+    def num_agents(self):  # noqa: ANN201
+        return self.dataset.num_agents()[: self.n]
+
+
+def take(dataset, n: int):  # noqa: ANN001, ANN201
+    """`dataset` itself when n <= 0, else its first n scenes."""
+    return dataset if n <= 0 else Subset(dataset, n)

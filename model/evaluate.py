@@ -1,0 +1,91 @@
+"""`srefiner evaluate`: the shipped ONNX models on every scene of every recording under a data root.
+
+Report keys are a stable contract: {"scenes", "scored_agents", "baseline": {"minJointADE", "minJointFDE",
+"minJointMR"}, "refined": {...}} with minJointMR the official INTERPRET definition. `--predictions` writes, for
+every scored agent, `agent_scene` (int [N]), `gt` (float32 [N, T, 2], scene frame), `baseline` and `refined`
+(float32 [N, K, T, 2]).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from model import io_spec
+from model.cli_args import add_data_args
+from model.onnx_models import ARTIFACTS
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("evaluate", help="evaluate the shipped models on every scene under --data-root")
+    add_data_args(p)
+    p.add_argument("--report", type=Path, required=True, help="metrics JSON to write")
+    p.add_argument("--predictions", type=Path, default=None, help="also write per-agent predictions (.npz)")
+    p.add_argument("--model-dir", type=Path, default=ARTIFACTS, help="baseline.onnx and refiner.onnx")
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--threads", type=int, default=2)
+    p.set_defaults(func=main)
+
+
+def _metric_keys(result: dict[str, float]) -> dict[str, float]:
+    return {k: result[k] for k in ("minJointADE", "minJointFDE", "minJointMR", "minJointMR_paper")}
+
+
+def main(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from model.baseline.train import score_batch
+    from model.data.dataset import SceneDataset, iter_batches
+    from model.data.split import all_recordings
+    from model.metrics import Accumulator
+    from model.onnx_models import OnnxModel, baseline_modes, refined_modes
+
+    start = time.time()
+    recordings = all_recordings(args.data_root)
+    if not recordings:
+        raise SystemExit(f"{args.data_root}: no recordings (expected recorded_trackfiles/<LOCATION>/vehicle_tracks_*)")
+    dataset = SceneDataset(args.cache_dir, recordings, data_root=args.data_root)
+    base = OnnxModel(args.model_dir / "baseline.onnx", io_spec.BASELINE_CONTRACT, args.threads)
+    ref_path = args.model_dir / "refiner.onnx"
+    ref = OnnxModel(ref_path, io_spec.REFINER_CONTRACT, args.threads) if ref_path.exists() else None
+    acc_b, acc_r = Accumulator(), Accumulator()
+    keep: dict[str, list[np.ndarray]] = {"agent_scene": [], "gt": [], "baseline": [], "refined": []}
+    first = 0
+    batches = iter_batches(dataset, args.batch_size, shuffle=False)
+    for batch in tqdm(batches, total=-(-len(dataset) // args.batch_size), desc="evaluate", unit="batch"):
+        modes = baseline_modes(base, batch)
+        score_batch(acc_b, modes, batch)
+        refined = refined_modes(ref, batch, modes) if ref is not None else None
+        if refined is not None:
+            score_batch(acc_r, refined, batch)
+        if args.predictions:
+            s, a = np.nonzero(batch.scored)
+            keep["agent_scene"].append((s + first).astype(np.int64))
+            keep["gt"].append(batch.fut_xy[s, a].astype(np.float32))
+            keep["baseline"].append(modes[s, a].astype(np.float32))
+            if refined is not None:
+                keep["refined"].append(refined[s, a].astype(np.float32))
+        first += batch.agent_mask.shape[0]
+    rb = acc_b.result()
+    report = {
+        "scenes": int(rb["scenes"]),
+        "scored_agents": int(rb["scored_agents"]),
+        "baseline": _metric_keys(rb),
+        "data_root": str(Path(args.data_root).resolve()),
+        "recordings": len(recordings),
+        "models": {"baseline": str(base.path), "refiner": str(ref.path) if ref else None},
+        "seconds": round(time.time() - start, 1),
+    }
+    if ref is not None:
+        report["refined"] = _metric_keys(acc_r.result())
+    args.report.parent.mkdir(parents=True, exist_ok=True)
+    args.report.write_text(json.dumps(report, indent=2) + "\n")
+    if args.predictions:
+        arrays = {k: np.concatenate(v) for k, v in keep.items() if v}
+        np.savez_compressed(args.predictions, **arrays)
+    print(json.dumps(report, indent=2))
+    return 0

@@ -1,0 +1,173 @@
+"""ONNX export of contract-shaped modules, parity check, sidecar JSON, and the `srefiner export` CLI.
+
+Expected builder interface (implemented by the network owners, imported lazily):
+
+    model.baseline.network.build_from_checkpoint(path) -> (nn.Module, dict)
+    model.refiner.network.build_from_checkpoint(path) -> (nn.Module, dict)
+
+The module is in eval mode; its `forward` takes the contract inputs *in contract order* as positional
+tensors (masks as torch.bool) and returns the contract outputs in order (the baseline a tuple
+`(modes, mode_logits)`, the refiner the final refined modes `(B, A, K, T, 2)`), all in the scene frame.
+The dict is metadata copied into the sidecar JSON (e.g. {"version": ..., "training_data": ...}).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from model import io_spec
+from model.io_spec import ModelContract
+
+OPSET = 17
+
+
+def sha256_file(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def example_inputs(
+    contract: ModelContract, scenes: int = 2, agents: int = 8, lanes: int = 16, seed: int = 0
+) -> dict[str, np.ndarray]:
+    """Random contract-shaped numpy inputs (scene frame, metres); the last scene is half padded."""
+    rng = np.random.default_rng(seed)
+    sizes = {"B": scenes, "A": agents, "L": lanes}
+    out: dict[str, np.ndarray] = {}
+    for spec in contract.inputs:
+        shape = tuple(sizes[a] if isinstance(a, str) else a for a in spec.axes)
+        if spec.dtype == "bool":
+            out[spec.name] = np.ones(shape, dtype=bool)
+        else:
+            out[spec.name] = (rng.standard_normal(shape) * 10.0).astype(np.float32)
+    for name, n in (("agent_mask", agents), ("lane_mask", lanes)):
+        out[name][-1, max(1, n // 2) :] = False
+    if "hist_mask" in out:
+        out["hist_mask"][..., : io_spec.HIST_STEPS // 3] = False
+    return out
+
+
+def _to_torch(inputs: Mapping[str, np.ndarray], contract: ModelContract) -> tuple[Any, ...]:
+    import torch
+
+    return tuple(torch.from_numpy(np.ascontiguousarray(inputs[t.name])) for t in contract.inputs)
+
+
+def export_onnx(
+    module: Any,
+    contract: ModelContract,
+    example: Mapping[str, np.ndarray],
+    path: str | Path,
+    metadata: Mapping[str, Any],
+) -> dict[str, Any]:
+    """Export `module` to `path` (ONNX opset 17) with the contract's names and dynamic axes.
+
+    Uses the TorchScript exporter (`dynamo=False`, still available in torch 2.13), runs
+    `onnx.checker`, and writes `<path stem>.json` next to it. Returns the sidecar dict.
+    """
+    import onnx
+    import torch
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    module.eval()
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # TorchScript-exporter deprecation and tracer warnings
+        torch.onnx.export(
+            module,
+            _to_torch(example, contract),
+            str(path),
+            input_names=[t.name for t in contract.inputs],
+            output_names=[t.name for t in contract.outputs],
+            dynamic_axes=contract.dynamic_axes(),
+            opset_version=OPSET,
+            dynamo=False,
+        )
+    onnx.checker.check_model(onnx.load(str(path)), full_check=True)
+    sidecar = sidecar_dict(contract, path, metadata)
+    path.with_suffix(".json").write_text(json.dumps(sidecar, indent=2, sort_keys=True, default=str) + "\n")
+    return sidecar
+
+
+def sidecar_dict(contract: ModelContract, path: Path, metadata: Mapping[str, Any]) -> dict[str, Any]:
+    import torch
+
+    return {
+        "model": contract.name,
+        "version": str(metadata.get("version", "0.0.0")),
+        "sha256": sha256_file(path),
+        "onnx_file": path.name,
+        "opset": OPSET,
+        "torch_version": torch.__version__,
+        "hist_steps": io_spec.HIST_STEPS,
+        "fut_steps": io_spec.FUT_STEPS,
+        "num_modes": io_spec.NUM_MODES,
+        "dt": io_spec.DT,
+        "tt_radius": io_spec.TT_RADIUS,
+        "tl_radius": io_spec.TL_RADIUS,
+        "lane_points": io_spec.LANE_POINTS,
+        "training_data": metadata.get("training_data", "unknown"),
+        "metadata": {k: v for k, v in metadata.items() if k not in ("version", "training_data")},
+    }
+
+
+def parity_max_abs_err(
+    module: Any, contract: ModelContract, path: str | Path, inputs: Mapping[str, np.ndarray]
+) -> float:
+    """Max |onnxruntime - torch| over all outputs, on real-valued entries of the first output's mask."""
+    import onnxruntime as ort
+    import torch
+
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    got = sess.run(None, {t.name: inputs[t.name] for t in contract.inputs})
+    with torch.no_grad():
+        ref = module(*_to_torch(inputs, contract))
+    ref = ref if isinstance(ref, tuple | list) else (ref,)
+    return max(float(np.max(np.abs(g - r.numpy()))) for g, r in zip(got, ref, strict=True))
+
+
+def _export_one(kind: str, ckpt: Path, contract: ModelContract, out: Path, atol: float) -> None:
+    import importlib
+
+    builder = importlib.import_module(f"model.{kind}.network").build_from_checkpoint
+    module, meta = builder(ckpt)
+    meta = {**meta, "checkpoint": ckpt.name}
+    example = example_inputs(contract, scenes=2, agents=8, lanes=16)
+    onnx_path = out / f"{kind}.onnx"
+    side = export_onnx(module, contract, example, onnx_path, meta)
+    check = example_inputs(contract, scenes=3, agents=13, lanes=21, seed=1)
+    err = parity_max_abs_err(module, contract, onnx_path, check)
+    print(f"{kind}: {onnx_path} sha256={side['sha256'][:12]} parity max|err|={err:.2e}")
+    if err > atol:
+        raise SystemExit(f"{kind}: parity error {err:.2e} > {atol:.1e}")
+
+
+def run(args: argparse.Namespace) -> int:
+    import torch
+
+    torch.set_num_threads(1)
+    out = Path(args.out)
+    if args.baseline_ckpt:
+        _export_one("baseline", Path(args.baseline_ckpt), io_spec.BASELINE_CONTRACT, out, args.atol)
+    if args.refiner_ckpt:
+        _export_one("refiner", Path(args.refiner_ckpt), io_spec.REFINER_CONTRACT, out, args.atol)
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("export", help="export baseline/refiner checkpoints to ONNX + sidecar JSON")
+    p.add_argument("--baseline-ckpt", help="baseline checkpoint (model.baseline.network.build_from_checkpoint)")
+    p.add_argument("--refiner-ckpt", help="refiner checkpoint (model.refiner.network.build_from_checkpoint)")
+    p.add_argument("--out", default="artifacts", help="output directory (default: artifacts/)")
+    p.add_argument("--atol", type=float, default=1e-3, help="max allowed onnxruntime-vs-torch abs error (m)")
+    p.set_defaults(func=run)

@@ -1,0 +1,1 @@
+"""Reusable, exportable building blocks: frames (`geometry`), embeddings and masked attention."""

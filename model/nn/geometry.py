@@ -1,0 +1,65 @@
+"""Batched plane geometry: rotations, agent frames, finite differences (pure functions, ONNX-exportable).
+
+Convention: `rotation(h)` is the (..., 2, 2) counter-clockwise matrix R(h) acting on column vectors.
+A scene-frame point p is expressed in the frame of an agent at origin O with heading h as R(h)^T (p - O),
+which is the paper's row-vector form y^(i) = (y - O_i) [[cos, -sin], [sin, cos]].
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+EPS: float = 1e-6
+
+
+def rotation(heading: Tensor) -> Tensor:
+    """(...,) radians -> (..., 2, 2) counter-clockwise rotation matrices."""
+    c, s = torch.cos(heading), torch.sin(heading)
+    return torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)
+
+
+def rotate(vec: Tensor, rot: Tensor) -> Tensor:
+    """Apply R to vectors: vec (..., 2), rot (..., 2, 2) broadcastable -> (..., 2)."""
+    return (rot * vec.unsqueeze(-2)).sum(-1)
+
+
+def rotate_inv(vec: Tensor, rot: Tensor) -> Tensor:
+    """Apply R^T to vectors (scene-frame direction -> frame of R): vec (..., 2), rot (..., 2, 2)."""
+    return (rot * vec.unsqueeze(-1)).sum(-2)
+
+
+def safe_norm(vec: Tensor, eps: float = 1e-12) -> Tensor:
+    """(..., 2) -> (...,) Euclidean norm with a finite gradient at zero."""
+    return torch.sqrt(torch.clamp_min((vec * vec).sum(-1), eps))
+
+
+def direction(vec: Tensor, eps: float = EPS) -> Tensor:
+    """(..., 2) -> (..., 2) unit vector (cos, sin) of the vector's angle; (1, 0) for vectors shorter than eps.
+
+    Replaces atan2 followed by cos/sin (ONNX has no Atan2).
+    """
+    n = torch.sqrt((vec * vec).sum(-1, keepdim=True))
+    unit = vec / torch.clamp_min(n, eps)
+    fallback = torch.zeros_like(vec) + torch.tensor([1.0, 0.0], dtype=vec.dtype, device=vec.device)
+    return torch.where(n > eps, unit, fallback)
+
+
+def velocity_acceleration(traj: Tensor, start: Tensor, dt: float) -> tuple[Tensor, Tensor]:
+    """Finite-difference velocity and acceleration of future trajectories.
+
+    Args:
+        traj: (..., T, 2) future positions (any frame), metres.
+        start: (..., 2) present position in the same frame, broadcastable to traj[..., 0, :]
+            (prepended so that v(0) is defined).
+        dt: seconds between steps.
+
+    Returns:
+        v: (..., T, 2) m/s, v(t) = (y(t) - y(t-1)) / dt with y(-1) = start.
+        a: (..., T, 2) m/s^2, a(t) = (v(t) - v(t-1)) / dt for t >= 1 and a(0) = a(1) (T >= 2).
+    """
+    prev = torch.cat([start.unsqueeze(-2).expand_as(traj[..., :1, :]), traj[..., :-1, :]], -2)
+    v = (traj - prev) / dt
+    a_tail = (v[..., 1:, :] - v[..., :-1, :]) / dt
+    a = torch.cat([a_tail[..., :1, :], a_tail], -2)
+    return v, a

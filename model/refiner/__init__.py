@@ -1,0 +1,1 @@
+"""SRefiner network, soft-braid topology, loss, training loop and CLI (`srefiner train-refiner`)."""

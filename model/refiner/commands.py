@@ -1,0 +1,80 @@
+"""`srefiner train-refiner` (one run) and `srefiner ablations` (one run per topology variant)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+from pathlib import Path
+
+from model.refiner.config import TOPOLOGIES, load_config
+
+DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "refiner.json"
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", type=Path, default=DEFAULT_CONFIG)
+    p.add_argument("--epochs", type=int)
+    p.add_argument("--batch-size", type=int)
+    p.add_argument("--lr", type=float)
+    p.add_argument("--cache-dir")
+    p.add_argument("--pred-dir")
+    p.add_argument("--data-root", type=Path)
+    p.add_argument("--max-train-scenes", type=int)
+    p.add_argument("--max-val-scenes", type=int)
+    p.add_argument("--fallback-modes", choices=("none", "physics", "gt_noise"))
+    p.add_argument("--num-threads", type=int)
+    p.add_argument("--resume", action="store_true", help="continue from <out>/last.pt if it exists")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("train-refiner", help="train the SRefiner on cached scenes and predictions")
+    _common(p)
+    p.add_argument("--topology", choices=TOPOLOGIES)
+    p.add_argument("--out", dest="out_dir")
+    p.set_defaults(func=train_cli)
+    a = subparsers.add_parser("ablations", help="train one refiner per topology variant and tabulate them")
+    _common(a)
+    a.add_argument("--topologies", nargs="+", choices=TOPOLOGIES, default=list(TOPOLOGIES))
+    a.add_argument("--out", dest="out_dir", default="runs/ablations")
+    a.set_defaults(func=ablations_cli)
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, object]:
+    keys = (
+        "epochs",
+        "batch_size",
+        "lr",
+        "cache_dir",
+        "pred_dir",
+        "max_train_scenes",
+        "max_val_scenes",
+        "fallback_modes",
+        "num_threads",
+    )
+    return {k: getattr(args, k) for k in keys}
+
+
+def train_cli(args: argparse.Namespace) -> int:
+    from model.refiner.train import run
+
+    cfg = load_config(args.config, **_overrides(args), topology=args.topology, out_dir=args.out_dir)
+    best = run(cfg, resume=args.resume, data_root=args.data_root)
+    print(json.dumps(best))
+    return 0
+
+
+def ablations_cli(args: argparse.Namespace) -> int:
+    from model.refiner.train import run
+
+    base = load_config(args.config, **_overrides(args))
+    table = {}
+    for t in args.topologies:
+        cfg = replace(base, out_dir=str(Path(args.out_dir) / t), model=replace(base.model, topology=t))
+        table[t] = run(cfg, resume=args.resume, data_root=args.data_root)
+        print(json.dumps({t: table[t]}))
+    out = Path(args.out_dir) / "ablations.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(table, indent=2))
+    print(f"wrote {out}")
+    return 0

@@ -1,0 +1,102 @@
+"""Frozen configuration of the refiner network and of its training run (values: model/configs/*.json)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from model import io_spec
+
+Topology = Literal["none", "braid", "softbraid_tt", "full_static", "full"]
+TOPOLOGIES: tuple[Topology, ...] = ("none", "braid", "softbraid_tt", "full_static", "full")
+
+
+@dataclass(frozen=True)
+class RefinerConfig:
+    """Network hyper-parameters; `topology` selects the ablation (one code path).
+
+    topology:
+        none: plain attention between trajectories (keys F_j + pose edge) and to lanes (keys phi(L_k^(i))).
+        braid: BeTop braid mask (trajectories within `braid_eps` at any t_i != t_j, plus self), no features.
+        softbraid_tt: soft-braid trajectory-trajectory features, plain trajectory-lane attention.
+        full_static: full soft-braid topology computed once from Y0 and reused by every iteration.
+        full: full soft-braid topology, recomputed from Y_{l-1} at every iteration (the paper).
+    """
+
+    topology: Topology = "full"
+    dim: int = 64
+    heads: int = 4
+    iters: int = io_spec.REFINE_ITERS
+    dropout: float = 0.1
+    tt_radius: float = io_spec.TT_RADIUS
+    tl_radius: float = io_spec.TL_RADIUS
+    lane_topk: int = io_spec.LANE_TOPK
+    braid_eps: float = io_spec.BRAID_EPS
+    preselect_stride: int = 5  # waypoint subsampling for the cheap lane pre-selection
+    num_freqs: int = 6
+    shared_iterations: bool = True  # one attention stack for all iterations (as the official code)
+    detach_topology: bool = True  # topology features from stop_grad(Y_{l-1}) (as the official code)
+    modes: int = io_spec.NUM_MODES
+    fut_steps: int = io_spec.FUT_STEPS
+    lane_points: int = io_spec.LANE_POINTS
+    lane_attr_dim: int = io_spec.LANE_ATTR_DIM
+    dt: float = io_spec.DT
+
+    def __post_init__(self) -> None:
+        if self.topology not in TOPOLOGIES:
+            raise ValueError(f"topology must be one of {TOPOLOGIES}, got {self.topology!r}")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training run: data locations, optimisation and bookkeeping."""
+
+    model: RefinerConfig = field(default_factory=RefinerConfig)
+    cache_dir: str = ".cache/scenes"
+    pred_dir: str = ".cache/predictions/baseline"
+    out_dir: str = "runs/refiner"
+    split: str = ""  # optional path to a split JSON; empty = model.data.split defaults
+    epochs: int = 64
+    batch_size: int = 16
+    lr: float = 3e-4
+    weight_decay: float = 1e-4
+    warmup_steps: int = 500
+    min_lr_ratio: float = 0.01
+    grad_clip: float = 5.0
+    huber_beta: float = 1.0
+    regress: Literal["all", "scored"] = "all"
+    ckpt_every_steps: int = 500
+    seed: int = 0
+    max_train_scenes: int = 0  # 0 = all (smoke runs use a few hundred)
+    max_val_scenes: int = 0
+    fallback_modes: Literal["none", "physics", "gt_noise"] = "none"  # when a prediction file is missing
+    num_threads: int = 1
+
+
+def _build(cls: type, values: dict[str, Any]) -> Any:
+    known = {f.name for f in fields(cls)}
+    unknown = set(values) - known
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} keys: {sorted(unknown)}")
+    return cls(**values)
+
+
+def load_config(path: str | Path, **overrides: Any) -> TrainConfig:
+    """Read a TrainConfig JSON ({"model": {...}, ...}); non-None overrides replace top-level or model keys."""
+    raw = json.loads(Path(path).read_text())
+    model = _build(RefinerConfig, raw.pop("model", {}))
+    cfg: TrainConfig = _build(TrainConfig, {**raw, "model": model})
+    model_keys = {f.name for f in fields(RefinerConfig)}
+    top = {k: v for k, v in overrides.items() if v is not None and k not in model_keys}
+    sub = {k: v for k, v in overrides.items() if v is not None and k in model_keys}
+    return replace(cfg, **top, model=replace(cfg.model, **sub))
+
+
+def config_to_dict(cfg: TrainConfig | RefinerConfig) -> dict[str, Any]:
+    return asdict(cfg)
+
+
+def refiner_config_from_dict(values: dict[str, Any]) -> RefinerConfig:
+    return _build(RefinerConfig, values)

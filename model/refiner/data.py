@@ -1,0 +1,101 @@
+"""Cached baseline predictions that the refiner trains on: one `.npz` per recording.
+
+Format (`<pred_dir>/<LOCATION>/<vehicle_tracks_NNN>.npz`, i.e. the recording name + ".npz"):
+    modes:   (N, K, T, 2) float32, scene frame of each scene (the same frame as `Scene.fut_xy`), where N is
+             the total number of agents over the recording's scenes, concatenated in the scene cache's order
+             (scene by scene, agents in `Scene.track_ids` order).
+    offsets: (S + 1,) int64, agents of scene s are modes[offsets[s]:offsets[s + 1]]; S = scenes (windows).
+    windows: (S,) int64, the `Scene.window` index of each scene (checked on load).
+Any forecaster can feed the refiner by writing these files with `save_predictions`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from model.data.scene import SceneBatch, pad_stack
+
+
+def prediction_file(pred_dir: str | Path, recording: str) -> Path:
+    """Path of the prediction file of a recording, e.g. ".../DR_USA_Roundabout_FT/vehicle_tracks_000.npz"."""
+    return Path(pred_dir) / f"{recording}.npz"
+
+
+def save_predictions(
+    pred_dir: str | Path, recording: str, modes: Sequence[np.ndarray], windows: Sequence[int]
+) -> Path:
+    """Write one recording's predictions.
+
+    Args:
+        modes: per scene s, (A_s, K, T, 2) float32 scene frame, in the scene cache's agent order.
+        windows: per scene, its `Scene.window` index.
+    """
+    if len(modes) != len(windows):
+        raise ValueError(f"{len(modes)} scenes of modes but {len(windows)} windows")
+    counts = [int(m.shape[0]) for m in modes]
+    path = prediction_file(pred_dir, recording)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    stacked = np.concatenate(modes).astype(np.float32) if modes else np.zeros((0, 0, 0, 2), np.float32)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(
+        tmp,
+        modes=stacked,
+        offsets=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+        windows=np.asarray(windows, dtype=np.int64),
+    )
+    tmp.replace(path)
+    return path
+
+
+class Predictions:
+    """All prediction files of a list of recordings, looked up by (recording, window)."""
+
+    def __init__(self, pred_dir: str | Path, recordings: Sequence[str], missing_ok: bool = False) -> None:
+        self._recs: dict[str, dict[str, np.ndarray]] = {}
+        self._row: dict[tuple[str, int], int] = {}
+        for r in recordings:
+            path = prediction_file(pred_dir, r)
+            if not path.exists():
+                if missing_ok:
+                    continue
+                raise FileNotFoundError(f"no baseline predictions for {r}: {path}")
+            with np.load(path) as z:
+                self._recs[r] = {k: z[k] for k in ("modes", "offsets", "windows")}
+            for s, w in enumerate(self._recs[r]["windows"]):
+                self._row[(r, int(w))] = s
+
+    def __contains__(self, key: tuple[str, int]) -> bool:
+        return key in self._row
+
+    def scene(self, recording: str, window: int) -> np.ndarray:
+        """(A, K, T, 2) float32 modes of one scene."""
+        a = self._recs[recording]
+        s = self._row[(recording, window)]
+        return a["modes"][int(a["offsets"][s]) : int(a["offsets"][s + 1])]
+
+    def batch(self, scene_ids: Sequence[tuple[str, int]], num_agents: int) -> np.ndarray:
+        """(B, num_agents, K, T, 2) zero-padded modes of the scenes of one collated batch."""
+        return pad_stack([self.scene(r, w) for r, w in scene_ids], num_agents)
+
+
+def load_predictions(pred_dir: str | Path, recording: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(modes (N, K, T, 2), offsets (S + 1,), windows (S,)) of one recording."""
+    with np.load(prediction_file(pred_dir, recording)) as z:
+        return z["modes"], z["offsets"], z["windows"]
+
+
+def gt_noise_modes(batch: SceneBatch, k: int, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """Development stand-in for a forecaster: GT future + a random offset growing in time, (B, A, K, T, 2).
+
+    Steps without GT hold the last valid GT position (or the present one), so it is defined everywhere.
+    """
+    b, a, steps = batch.fut_mask.shape
+    last = np.where(batch.fut_mask, np.arange(steps), -1)
+    last = np.maximum.accumulate(last, axis=-1)  # (B, A, T) index of the last valid step, -1 if none yet
+    held = np.take_along_axis(batch.fut_xy, np.maximum(last, 0)[..., None], axis=2)
+    base = np.where(last[..., None] >= 0, held, batch.pose[:, :, None, :2])
+    drift = rng.normal(0.0, sigma, size=(b, a, k, 1, 2)) * np.linspace(0.1, 1.0, steps)[:, None]
+    return (base[:, :, None] + drift).astype(np.float32)

@@ -1,0 +1,58 @@
+"""Joint winner-takes-all Huber loss over every refinement iteration (paper Sec. 3.5)."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+
+def joint_best_world(pred: Tensor, gt: Tensor, fut_mask: Tensor, scored: Tensor) -> Tensor:
+    """Index of the world with the lowest mean ADE over the scored agents.
+
+    Args:
+        pred: (B, A, K, T, 2); gt: (B, A, T, 2); fut_mask: (B, A, T) bool; scored: (B, A) bool.
+
+    Returns:
+        (B,) int64 best mode k per scene (0 for scenes without a scored agent).
+    """
+    err = torch.linalg.vector_norm(pred - gt.unsqueeze(2), dim=-1)  # (B, A, K, T)
+    m = fut_mask.unsqueeze(2).to(err.dtype)
+    ade = (err * m).sum(-1) / m.sum(-1).clamp_min(1.0)  # (B, A, K)
+    w = (scored & fut_mask.any(-1)).unsqueeze(-1).to(err.dtype)
+    joint = (ade * w).sum(1) / w.sum(1).clamp_min(1.0)  # (B, K)
+    return joint.argmin(-1)
+
+
+def refinement_loss(
+    outputs: Tensor,
+    gt: Tensor,
+    fut_mask: Tensor,
+    agent_mask: Tensor,
+    scored: Tensor,
+    beta: float = 1.0,
+    regress_scored_only: bool = False,
+) -> Tensor:
+    """L = 1/I sum_l mean Huber(Y_{l, k_l} - Y_gt), k_l the best joint world of iteration l.
+
+    Args:
+        outputs: (I, B, A, K, T, 2) every iteration's refined modes, scene frame.
+        gt: (B, A, T, 2) ground truth; fut_mask (B, A, T); agent_mask (B, A); scored (B, A), all bool.
+        beta: Huber (smooth L1) transition, metres.
+        regress_scored_only: regress only the scored agents (the official code's effective behaviour);
+            default regresses every real agent on its observed future steps.
+
+    Returns:
+        scalar loss (mean over regressed agent-steps and both coordinates, then over iterations).
+    """
+    reg = agent_mask & (scored if regress_scored_only else torch.ones_like(scored))
+    step_mask = (fut_mask & reg.unsqueeze(-1)).unsqueeze(-1).to(outputs.dtype)  # (B, A, T, 1)
+    denom = (2.0 * step_mask.sum()).clamp_min(1.0)
+    losses = []
+    for pred in outputs:
+        k = joint_best_world(pred.detach(), gt, fut_mask, scored & agent_mask)
+        idx = k[:, None, None, None, None].expand(-1, pred.shape[1], 1, *pred.shape[3:])
+        best = torch.gather(pred, 2, idx).squeeze(2)  # (B, A, T, 2)
+        huber = F.smooth_l1_loss(best, gt, reduction="none", beta=beta)
+        losses.append((huber * step_mask).sum() / denom)
+    return torch.stack(losses).mean()

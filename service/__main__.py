@@ -1,0 +1,5 @@
+"""`python -m service [flags]` == `srefiner serve [flags]`."""
+
+from service.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,110 @@
+"""Small client library: numpy scenes -> protos, a blocking client, and result decoding (torch-free)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import grpc
+import numpy as np
+
+from model import io_spec
+from service._proto import refiner_pb2 as pb
+from service._proto import refiner_pb2_grpc as pb_grpc
+
+K, T = io_spec.NUM_MODES, io_spec.FUT_STEPS
+DEFAULT_MAX_MESSAGE_BYTES = 32 * 1024 * 1024
+
+
+def scene_to_proto(
+    scene_id: str,
+    ids: np.ndarray,
+    pose: np.ndarray,
+    modes: np.ndarray | None = None,
+    hist_xy: np.ndarray | None = None,
+    hist_mask: np.ndarray | None = None,
+    lanes: np.ndarray | None = None,
+    lane_attr: np.ndarray | None = None,
+    size: np.ndarray | None = None,
+) -> pb.Scene:
+    """Build a Scene from scene-frame numpy arrays.
+
+    Args: ids (A,); pose (A, 3) x, y, heading; modes (A, K, T, 2); hist_xy (A, H, 2); hist_mask (A, H);
+        lanes (L, N, 2) polylines; lane_attr (L, C) in io_spec.LANE_ATTRS order; size (A, 2) length, width.
+    """
+    n = len(ids)
+    cols: dict[str, list[Any]] = {"id": [int(i) for i in ids]}
+    cols["x"], cols["y"], cols["heading"] = (pose[:, j].tolist() for j in range(3))
+    if modes is not None:
+        cols["modes_xy"] = np.asarray(modes, np.float32).reshape(n, -1).tolist()
+    if hist_xy is not None:
+        cols["history_xy"] = np.asarray(hist_xy, np.float32).reshape(n, -1).tolist()
+    if hist_mask is not None:
+        cols["history_valid"] = np.asarray(hist_mask, bool).tolist()
+    if size is not None:
+        cols["length"], cols["width"] = size[:, 0].tolist(), size[:, 1].tolist()
+    agents = [pb.Agent(**{k: v[i] for k, v in cols.items()}) for i in range(n)]
+    return pb.Scene(scene_id=scene_id, agents=agents, lanes=_lanes(lanes, lane_attr))
+
+
+def _lanes(lanes: np.ndarray | None, attr: np.ndarray | None) -> list[pb.Lane]:
+    if lanes is None or len(lanes) == 0:
+        return []
+    flat = np.asarray(lanes, np.float32).reshape(len(lanes), -1).tolist()
+    if attr is None:
+        return [pb.Lane(points_xy=p) for p in flat]
+    sub = 1 + np.argmax(attr[:, 3:6], axis=1)  # road, highway, other -> enum 1..3
+    return [pb.Lane(points_xy=p, width=float(a[0]), one_way=bool(a[1] > 0.5), intersection=bool(a[2] > 0.5),
+                    subtype=int(s)) for p, a, s in zip(flat, attr, sub, strict=True)]
+
+
+def result_arrays(res: pb.SceneResult) -> dict[str, np.ndarray]:
+    """ids (A,), refined (A, K, T, 2), baseline (A, K, T, 2) when present, mode_probs (K,) when present."""
+    n = len(res.agents)
+    out = {"ids": np.array([a.id for a in res.agents], np.int64),
+           "refined": np.array([a.refined_xy for a in res.agents], np.float32).reshape(n, K, T, 2)}
+    if n and len(res.agents[0].baseline_xy):
+        out["baseline"] = np.array([a.baseline_xy for a in res.agents], np.float32).reshape(n, K, T, 2)
+    if len(res.mode_probs):
+        out["mode_probs"] = np.array(res.mode_probs, np.float32)
+    return out
+
+
+def channel_options(max_message_bytes: int = DEFAULT_MAX_MESSAGE_BYTES) -> list[tuple[str, int]]:
+    return [("grpc.max_receive_message_length", max_message_bytes),
+            ("grpc.max_send_message_length", max_message_bytes)]
+
+
+def credentials(ca: str | None, cert: str | None = None, key: str | None = None) -> grpc.ChannelCredentials:
+    read = lambda p: Path(p).read_bytes() if p else None  # noqa: E731
+    return grpc.ssl_channel_credentials(read(ca), read(key), read(cert))
+
+
+class RefinerClient:
+    """Blocking client; every call carries a deadline (`timeout_s`)."""
+
+    def __init__(self, target: str, timeout_s: float = 5.0, creds: grpc.ChannelCredentials | None = None,
+                 max_message_bytes: int = DEFAULT_MAX_MESSAGE_BYTES) -> None:
+        opts = channel_options(max_message_bytes)
+        self.channel = (grpc.secure_channel(target, creds, opts) if creds else grpc.insecure_channel(target, opts))
+        self.stub = pb_grpc.RefinerServiceStub(self.channel)
+        self.timeout_s = timeout_s
+
+    def refine(self, scenes: Sequence[pb.Scene]) -> pb.RefineResponse:
+        return self.stub.Refine(pb.RefineRequest(scenes=scenes), timeout=self.timeout_s)
+
+    def predict(self, scenes: Sequence[pb.Scene]) -> pb.PredictResponse:
+        return self.stub.Predict(pb.PredictRequest(scenes=scenes), timeout=self.timeout_s)
+
+    def model_info(self) -> pb.GetModelInfoResponse:
+        return self.stub.GetModelInfo(pb.GetModelInfoRequest(), timeout=self.timeout_s)
+
+    def close(self) -> None:
+        self.channel.close()
+
+    def __enter__(self) -> RefinerClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

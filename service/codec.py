@@ -1,0 +1,284 @@
+"""Proto <-> numpy: per-scene validation and decoding, padded batches, response encoding.
+
+Per-agent packed fields are read with one `np.array` per field and scene (no per-float Python work);
+lanes of any length are cut and resampled for all lanes of a scene at once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from model import io_spec
+from service._proto import refiner_pb2 as pb
+
+K, T, H = io_spec.NUM_MODES, io_spec.FUT_STEPS, io_spec.HIST_STEPS
+P, C = io_spec.LANE_POINTS, io_spec.LANE_ATTR_DIM
+MODE_FLOATS = K * T * 2
+MAX_ABS_COORD = 1.0e5  # metres; larger values are not a scene frame in metres (or lose float32 precision)
+DEFAULT_LANE_WIDTH = 3.5  # metres
+MAX_VIOLATIONS = 8  # per scene
+
+
+@dataclass
+class SceneArrays:
+    """One decoded, valid scene (scene frame, metres). A agents, L lane pieces.
+
+    ids (A,) int64; pose (A, 3); modes (A, K, T, 2) or None (Predict); hist_xy (A, H, 2);
+    hist_mask (A, H) bool; lanes (L, P, 2); lane_attr (L, C).
+    """
+
+    ids: np.ndarray
+    pose: np.ndarray
+    modes: np.ndarray | None
+    hist_xy: np.ndarray
+    hist_mask: np.ndarray
+    lanes: np.ndarray
+    lane_attr: np.ndarray
+
+    @property
+    def num_agents(self) -> int:
+        return int(self.ids.shape[0])
+
+
+class Invalid(Exception):
+    """A scene failed validation; `violations` are (field path, description)."""
+
+    def __init__(self, violations: list[tuple[str, str]]) -> None:
+        super().__init__(violations[0][0] + ": " + violations[0][1])
+        self.violations = violations
+
+
+def _first_bad(bad_rows: np.ndarray) -> int:
+    return int(np.flatnonzero(bad_rows)[0])
+
+
+def _packed(agents: Sequence[pb.Agent], field: str, width: int, path: str, what: str) -> np.ndarray:
+    """(A, width) float32 from one packed field of every agent; raises Invalid on length or finiteness."""
+    lengths = np.fromiter((len(getattr(a, field)) for a in agents), dtype=np.int64, count=len(agents))
+    if (lengths != width).any():
+        i = _first_bad(lengths != width)
+        raise Invalid([(f"{path}.agents[{i}].{field}", _length_message(field, int(lengths[i]), width, what))])
+    arr = np.array([getattr(a, field) for a in agents], dtype=np.float32).reshape(len(agents), width)
+    return arr
+
+
+def _length_message(field: str, got: int, want: int, what: str) -> str:
+    if field == "modes_xy" and got and got % (2 * T) == 0:
+        return f"K mismatch: {got // (2 * T)} modes of T={T} steps, expected K={K} ({what})"
+    if field == "modes_xy" and got and got % (2 * K) == 0:
+        return f"wrong horizon: {got // (2 * K)} steps per mode, expected T={T} ({what})"
+    if field == "history_xy" and got and got % 2 == 0:
+        return f"wrong history length: {got // 2} steps, expected H={H} ({what})"
+    return f"expected {want} floats ({what}), got {got}"
+
+
+def _check_values(arr: np.ndarray, path: str, field: str, index_div: int) -> None:
+    """Raise Invalid naming `field[index]` (index = flat index // index_div) at the first non-finite/huge value."""
+    bad = ~np.isfinite(arr) | (np.abs(arr) > MAX_ABS_COORD)
+    if not bad.any():
+        return
+    violations = []
+    for row, col in np.argwhere(bad)[:MAX_VIOLATIONS]:
+        v = arr[row, col]
+        desc = "non-finite value" if not np.isfinite(v) else f"|value| > {MAX_ABS_COORD:g} m (metres expected)"
+        violations.append((f"{path}.agents[{row}].{field}[{col // index_div}]", desc))
+    raise Invalid(violations)
+
+
+def _agents(scene: pb.Scene, path: str, need_modes: bool, need_history: bool) -> tuple[np.ndarray, ...]:
+    agents = scene.agents
+    n = len(agents)
+    if n == 0:
+        raise Invalid([(f"{path}.agents", "empty scene: at least one agent is required")])
+    if n > io_spec.MAX_AGENTS:
+        raise Invalid([(f"{path}.agents", f"{n} agents > limit {io_spec.MAX_AGENTS}")])
+    ids = np.fromiter((a.id for a in agents), dtype=np.int64, count=n)
+    uniq, counts = np.unique(ids, return_counts=True)
+    if (counts > 1).any():
+        dup = uniq[counts > 1][0]
+        i = int(np.flatnonzero(ids == dup)[1])
+        raise Invalid([(f"{path}.agents[{i}].id", f"duplicate agent id {dup}")])
+    pose = np.array([(a.x, a.y, a.heading) for a in agents], dtype=np.float32)
+    _check_values(pose, path, "pose", 1)
+    modes = None
+    if need_modes:
+        flat = _packed(agents, "modes_xy", MODE_FLOATS, path, f"K*T*2 = {K}*{T}*2 for Refine")
+        _check_values(flat, path, "modes_xy", T * 2)
+        modes = flat.reshape(n, K, T, 2)
+    hist_xy, hist_mask = _history(agents, path, pose, need_history)
+    return ids, pose, modes, hist_xy, hist_mask
+
+
+def _history(agents: Sequence[pb.Agent], path: str, pose: np.ndarray, required: bool) -> tuple[np.ndarray, ...]:
+    n = len(agents)
+    has = np.fromiter((len(a.history_xy) > 0 for a in agents), dtype=bool, count=n)
+    if required and not has.all():
+        i = _first_bad(~has)
+        raise Invalid([(f"{path}.agents[{i}].history_xy", f"required by Predict: H*2 = {H * 2} floats")])
+    hist_xy = np.zeros((n, H, 2), np.float32)
+    hist_mask = np.zeros((n, H), bool)
+    hist_xy[:, -1] = pose[:, :2]
+    hist_mask[:, -1] = True
+    if not has.any():
+        return hist_xy, hist_mask
+    sub = [a for a, h in zip(agents, has, strict=True) if h]
+    rows = np.flatnonzero(has)
+    flat = _packed(sub, "history_xy", H * 2, path, f"H*2 = {H}*2")  # row indices refer to `sub`
+    valid = np.ones((len(sub), H), bool)
+    vlen = np.fromiter((len(a.history_valid) for a in sub), dtype=np.int64, count=len(sub))
+    if ((vlen != 0) & (vlen != H)).any():
+        i = int(rows[_first_bad((vlen != 0) & (vlen != H))])
+        raise Invalid([(f"{path}.agents[{i}].history_valid", f"expected {H} booleans or none")])
+    if (vlen == H).any():
+        valid[vlen == H] = np.array([a.history_valid for a, v in zip(sub, vlen, strict=True) if v == H], bool)
+    if not valid[:, -1].all():
+        i = int(rows[_first_bad(~valid[:, -1])])
+        raise Invalid([(f"{path}.agents[{i}].history_valid[{H - 1}]", "the present step must be valid")])
+    flat = np.where(np.repeat(valid, 2, axis=1), flat, 0.0).astype(np.float32)
+    try:
+        _check_values(flat, path, "history_xy", 2)
+    except Invalid as e:  # re-index rows of `sub` to agent indices
+        raise Invalid([(_reindex(f, rows), d) for f, d in e.violations]) from None
+    hist_xy[rows] = flat.reshape(-1, H, 2)
+    hist_mask[rows] = valid
+    return hist_xy, hist_mask
+
+
+def _reindex(field: str, rows: np.ndarray) -> str:
+    head, rest = field.split(".agents[", 1)
+    i, tail = rest.split("]", 1)
+    return f"{head}.agents[{rows[int(i)]}]{tail}"
+
+
+def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
+    lanes = scene.lanes
+    if len(lanes) > io_spec.MAX_LANES:
+        raise Invalid([(f"{path}.lanes", f"{len(lanes)} lanes > limit {io_spec.MAX_LANES}")])
+    if not lanes:
+        return np.zeros((0, P, 2), np.float32), np.zeros((0, C), np.float32)
+    counts = np.fromiter((len(ln.points_xy) for ln in lanes), dtype=np.int64, count=len(lanes))
+    bad = (counts < 4) | (counts % 2 == 1)
+    if bad.any():
+        raise Invalid([(f"{path}.lanes[{_first_bad(bad)}].points_xy", "need [N][2] floats with N >= 2")])
+    pts = np.concatenate([np.asarray(ln.points_xy, dtype=np.float32) for ln in lanes]).reshape(-1, 2)
+    fin = np.isfinite(pts).all(1) & (np.abs(pts) <= MAX_ABS_COORD).all(1)
+    if not fin.all():
+        lane_of = np.repeat(np.arange(len(lanes)), counts // 2)
+        raise Invalid([(f"{path}.lanes[{lane_of[_first_bad(~fin)]}].points_xy", "non-finite or huge value")])
+    widths = np.array([ln.width if ln.HasField("width") else DEFAULT_LANE_WIDTH for ln in lanes], np.float32)
+    if not (np.isfinite(widths) & (widths > 0)).all():
+        raise Invalid([(f"{path}.lanes[{_first_bad(~(widths > 0))}].width", "must be finite and > 0")])
+    pieces, lane_of_piece = cut_and_resample(pts.astype(np.float64), counts // 2)
+    if len(pieces) > io_spec.MAX_LANES:
+        raise Invalid([(f"{path}.lanes", f"{len(pieces)} lane pieces of <= {io_spec.LANE_MAX_LENGTH:g} m "
+                        f"> limit {io_spec.MAX_LANES}")])
+    return pieces.astype(np.float32), lane_attributes(lanes, widths)[lane_of_piece]
+
+
+def lane_attributes(lanes: Sequence[pb.Lane], widths: np.ndarray) -> np.ndarray:
+    """(N, C) float32 in io_spec.LANE_ATTRS order; UNSPECIFIED subtype counts as road."""
+    sub = np.fromiter((ln.subtype for ln in lanes), dtype=np.int64, count=len(lanes))
+    sub = np.where(sub == pb.LANE_SUBTYPE_UNSPECIFIED, pb.LANE_SUBTYPE_ROAD, sub)
+    attr = np.zeros((len(lanes), C), np.float32)
+    attr[:, 0] = widths
+    attr[:, 1] = [ln.one_way for ln in lanes]
+    attr[:, 2] = [ln.intersection for ln in lanes]
+    attr[np.arange(len(lanes)), 2 + sub] = 1.0
+    return attr
+
+
+def cut_and_resample(points: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cut each polyline into equal pieces of at most LANE_MAX_LENGTH and resample each to P points.
+
+    Same result as `model.data.polyline.cut_and_resample` per lane, for all lanes at once.
+
+    Args:
+        points: (N, 2) all lanes' points concatenated; counts: (M,) points per lane (>= 2 each).
+
+    Returns:
+        pieces (Q, P, 2) and lane index of each piece (Q,).
+    """
+    lane = np.repeat(np.arange(len(counts)), counts)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    seg = np.concatenate([[0.0], seg])
+    seg[starts] = 0.0  # no segment across lanes
+    cum = np.cumsum(seg)
+    local = cum - cum[starts][lane]  # arc length within each lane
+    total = local[starts + counts - 1]
+    n_pieces = np.maximum(1, np.ceil(total / io_spec.LANE_MAX_LENGTH - 1e-9)).astype(np.int64)
+    piece_lane = np.repeat(np.arange(len(counts)), n_pieces)
+    piece_idx = np.arange(len(piece_lane)) - np.repeat(np.cumsum(n_pieces) - n_pieces, n_pieces)
+    step = (total / n_pieces)[piece_lane]
+    s = (piece_idx * step)[:, None] + np.linspace(0.0, 1.0, P)[None, :] * step[:, None]  # (Q, P)
+    base = np.concatenate([[0.0], np.cumsum(total + 1.0)[:-1]])  # lanes 1 m apart on a global axis
+    key = local + base[lane]
+    q = s + base[piece_lane][:, None]
+    lo = starts[piece_lane][:, None]
+    hi = (starts + counts - 2)[piece_lane][:, None]
+    idx = np.clip(np.searchsorted(key, q, side="right") - 1, lo, hi)
+    span = key[idx + 1] - key[idx]
+    t = np.clip(np.divide(q - key[idx], span, out=np.zeros_like(q), where=span > 0), 0.0, 1.0)
+    out = points[idx] + t[..., None] * (points[idx + 1] - points[idx])
+    return out, piece_lane
+
+
+def decode_scene(scene: pb.Scene, index: int, need_modes: bool, need_history: bool) -> SceneArrays:
+    """Validate and decode `scenes[index]`; raises Invalid with field paths."""
+    path = f"scenes[{index}]"
+    ids, pose, modes, hist_xy, hist_mask = _agents(scene, path, need_modes, need_history)
+    lanes, lane_attr = _lanes(scene, path)
+    return SceneArrays(ids, pose, modes, hist_xy, hist_mask, lanes, lane_attr)
+
+
+def collate(scenes: Sequence[SceneArrays]) -> dict[str, np.ndarray]:
+    """Padded contract inputs for B scenes (A, L = the largest counts, at least 1); modes if present."""
+    b = len(scenes)
+    a = max(s.num_agents for s in scenes)
+    n_lanes = max(1, max(len(s.lanes) for s in scenes))
+    out = {
+        "pose": np.zeros((b, a, 3), np.float32),
+        "agent_mask": np.zeros((b, a), bool),
+        "hist_xy": np.zeros((b, a, H, 2), np.float32),
+        "hist_mask": np.zeros((b, a, H), bool),
+        "lanes": np.zeros((b, n_lanes, P, 2), np.float32),
+        "lane_attr": np.zeros((b, n_lanes, C), np.float32),
+        "lane_mask": np.zeros((b, n_lanes), bool),
+    }
+    with_modes = scenes[0].modes is not None
+    if with_modes:
+        out["modes"] = np.zeros((b, a, K, T, 2), np.float32)
+    for i, s in enumerate(scenes):
+        n, m = s.num_agents, len(s.lanes)
+        out["pose"][i, :n] = s.pose
+        out["agent_mask"][i, :n] = True
+        out["hist_xy"][i, :n] = s.hist_xy
+        out["hist_mask"][i, :n] = s.hist_mask
+        out["lanes"][i, :m] = s.lanes
+        out["lane_attr"][i, :m] = s.lane_attr
+        out["lane_mask"][i, :m] = True
+        if with_modes:
+            out["modes"][i, :n] = s.modes
+    return out
+
+
+def status(code: int, message: str = "", violations: Sequence[tuple[str, str]] = ()) -> pb.Status:
+    return pb.Status(code=code, message=message,
+                     violations=[pb.FieldViolation(field=f, description=d) for f, d in violations])
+
+
+def encode_result(res: pb.SceneResult, ids: np.ndarray, refined: np.ndarray,
+                  baseline: np.ndarray | None = None) -> None:
+    """Fill `res` with one AgentResult per agent; refined/baseline (A, K, T, 2)."""
+    n = len(ids)
+    ref_rows = refined.reshape(n, -1).tolist()
+    id_list = ids.tolist()
+    if baseline is None:
+        res.agents.extend([pb.AgentResult(id=i, refined_xy=r) for i, r in zip(id_list, ref_rows, strict=True)])
+    else:
+        base_rows = baseline.reshape(n, -1).tolist()
+        res.agents.extend([pb.AgentResult(id=i, refined_xy=r, baseline_xy=q)
+                           for i, r, q in zip(id_list, ref_rows, base_rows, strict=True)])

@@ -1,0 +1,149 @@
+"""grpc.aio server wiring and lifecycle: health, reflection, TLS, metrics, model loading, drain.
+
+Health service names (grpc.health.v1): "" and "srefiner.v1.RefinerService" are READINESS (NOT_SERVING
+until both models are loaded, contract-checked and warmed; NOT_SERVING again as soon as draining
+starts); "liveness" is SERVING once the server runs and stays SERVING while draining.
+
+Shutdown (SIGTERM/SIGINT): readiness NOT_SERVING and srefiner_ready=0 -> wait drain_delay_s -> refuse new
+RPCs with UNAVAILABLE -> wait (at most grace_s) for every accepted RPC to finish -> server.stop(rest of
+grace) -> every health name NOT_SERVING.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import logging
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import grpc
+import onnxruntime as ort
+from grpc_health.v1 import health, health_pb2, health_pb2_grpc
+from grpc_reflection.v1alpha import reflection
+
+from service import metrics as m
+from service._proto import refiner_pb2 as pb
+from service._proto import refiner_pb2_grpc as pb_grpc
+from service.batcher import BatchLimits, MicroBatcher
+from service.config import ServiceConfig
+from service.engine import Engine
+from service.pipeline import predict_batch, refine_batch
+from service.servicer import RefinerServicer, ServingState
+
+log = logging.getLogger("srefiner.service")
+SERVICE_NAME = pb.DESCRIPTOR.services_by_name["RefinerService"].full_name
+READINESS_NAMES = ("", SERVICE_NAME)
+LIVENESS_NAME = "liveness"
+SERVING = health_pb2.HealthCheckResponse.SERVING
+NOT_SERVING = health_pb2.HealthCheckResponse.NOT_SERVING
+
+
+def _credentials(cfg: ServiceConfig) -> grpc.ServerCredentials:
+    key, cert = Path(cfg.tls_key).read_bytes(), Path(cfg.tls_cert).read_bytes()
+    ca = Path(cfg.tls_client_ca).read_bytes() if cfg.tls_client_ca else None
+    return grpc.ssl_server_credentials([(key, cert)], root_certificates=ca, require_client_auth=ca is not None)
+
+
+class RefinerServer:
+    """One serving process. `await start()` returns once listening; models load in the background."""
+
+    def __init__(self, cfg: ServiceConfig) -> None:
+        self.cfg = cfg
+        self.state = ServingState(max_message_bytes=cfg.max_message_bytes)
+        self.health = health.aio.HealthServicer()
+        self.executor = ThreadPoolExecutor(cfg.inference_workers, thread_name_prefix="srefiner-infer")
+        self.port = 0
+        self.metrics_port: int | None = None
+        self._metrics_server: object | None = None
+        self._server: grpc.aio.Server | None = None
+        self._loading: asyncio.Task[None] | None = None
+        self._stopped = asyncio.Event()
+
+    async def start(self) -> int:
+        cfg = self.cfg
+        opts = [("grpc.max_receive_message_length", cfg.max_message_bytes),
+                ("grpc.max_send_message_length", cfg.max_message_bytes),
+                ("grpc.so_reuseport", 0)]
+        self._server = server = grpc.aio.server(options=opts)
+        pb_grpc.add_RefinerServiceServicer_to_server(RefinerServicer(self.state), server)
+        health_pb2_grpc.add_HealthServicer_to_server(self.health, server)
+        reflection.enable_server_reflection((SERVICE_NAME, health.SERVICE_NAME, reflection.SERVICE_NAME), server)
+        address = f"{cfg.host}:{cfg.port}"
+        self.port = (server.add_secure_port(address, _credentials(cfg)) if cfg.tls
+                     else server.add_insecure_port(address))
+        for name in READINESS_NAMES:
+            await self.health.set(name, NOT_SERVING)
+        m.READY.set(0)
+        await server.start()
+        await self.health.set(LIVENESS_NAME, SERVING)
+        if cfg.metrics_port >= 0:
+            self._metrics_server, self.metrics_port = m.serve_metrics(cfg.host, cfg.metrics_port)
+        self._loading = asyncio.get_running_loop().create_task(self._load())
+        log.info("listening on %s:%d (metrics %s)", cfg.host, self.port, self.metrics_port)
+        return self.port
+
+    async def wait_ready(self) -> None:
+        """Wait for model loading and warm-up (re-raises a loading failure)."""
+        assert self._loading is not None
+        await self._loading
+
+    async def _load(self) -> None:
+        cfg = self.cfg
+        loop = asyncio.get_running_loop()
+        t0 = time.monotonic()
+        engine = await loop.run_in_executor(
+            self.executor, Engine.load, cfg.model_dir, cfg.intra_op_threads, cfg.inter_op_threads)
+        if cfg.warmup:
+            await loop.run_in_executor(self.executor, engine.warm_up)
+        for model in (engine.baseline, engine.refiner):
+            meta = model.meta
+            m.MODEL_INFO.labels(meta.name, meta.version, meta.sha256, ort.__version__,
+                                str(cfg.intra_op_threads), str(cfg.inter_op_threads)).set(1)
+        limits = BatchLimits(cfg.max_batch_scenes, cfg.max_batch_agents, cfg.max_queue_delay_ms / 1e3,
+                             cfg.max_queue, cfg.inference_workers)
+        st = self.state
+        st.engine = engine
+        st.refine = MicroBatcher("refiner", functools.partial(refine_batch, engine), self.executor, limits)
+        st.predict = MicroBatcher("baseline", functools.partial(predict_batch, engine), self.executor, limits)
+        st.refine.start()
+        st.predict.start()
+        st.accepting = True
+        for name in READINESS_NAMES:
+            await self.health.set(name, SERVING)
+        m.READY.set(1)
+        log.info("models loaded and warmed in %.2f s; ready", time.monotonic() - t0)
+
+    async def stop(self) -> None:
+        """Drain and stop (idempotent). See the module docstring for the order."""
+        if self._stopped.is_set() or self._server is None:
+            return
+        self._stopped.set()
+        t0 = time.monotonic()
+        cfg, st = self.cfg, self.state
+        for name in READINESS_NAMES:
+            await self.health.set(name, NOT_SERVING)
+        m.READY.set(0)
+        await asyncio.sleep(cfg.drain_delay_s)
+        st.accepting = False
+        if self._loading and not self._loading.done():
+            self._loading.cancel()
+        if st.inflight:
+            try:
+                await asyncio.wait_for(st.idle.wait(), max(0.0, cfg.grace_s - (time.monotonic() - t0)))
+            except TimeoutError:
+                log.warning("grace period over with %d RPCs in flight", st.inflight)
+        await self._server.stop(max(0.0, cfg.grace_s - (time.monotonic() - t0)))
+        await self.health.enter_graceful_shutdown()
+        for b in (st.refine, st.predict):
+            if b is not None:
+                await b.close()
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        if self._metrics_server is not None:
+            self._metrics_server.shutdown()  # type: ignore[attr-defined]
+        log.info("stopped after %.2f s drain", time.monotonic() - t0)
+
+    async def wait_stopped(self) -> None:
+        assert self._server is not None
+        await self._server.wait_for_termination()

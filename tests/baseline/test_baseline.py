@@ -1,0 +1,88 @@
+"""Baseline forecaster: equivariance, padding invariance, loss and a short overfit on real scenes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from model import io_spec
+from model.baseline.loss import joint_displacement, joint_wta_loss
+from model.baseline.network import BaselineConfig, BaselineForecaster
+from model.baseline.train import run_model
+from model.data.scene import collate
+from model.torch_batch import BASELINE_INPUTS, to_torch
+
+torch.set_num_threads(1)
+SMALL = BaselineConfig(width=32, heads=4, enc_layers=1, dec_layers=1)
+
+
+def _transform(batch, theta: float, shift: np.ndarray):
+    c, s = math.cos(theta), math.sin(theta)
+    rot = np.array([[c, -s], [s, c]], dtype=np.float32)
+    out = batch.as_dict()
+    for key in ("hist_xy", "fut_xy", "lanes"):
+        out[key] = (out[key] @ rot.T + shift).astype(np.float32)
+    pose = out["pose"].copy()
+    pose[..., :2] = pose[..., :2] @ rot.T + shift
+    pose[..., 2] += theta
+    out["pose"] = pose
+    return out, rot
+
+
+def test_rotation_translation_equivariance(real_scenes):
+    torch.manual_seed(0)
+    model = BaselineForecaster(SMALL).eval()
+    batch = collate(real_scenes[:3])
+    shift = np.array([35.0, -12.0], dtype=np.float32)
+    moved, rot = _transform(batch, 0.7, shift)
+    with torch.no_grad():
+        ref, logit_ref = run_model(model, batch)
+        out, logit_out = model(*(torch.from_numpy(moved[n]) for n in BASELINE_INPUTS))
+    expected = ref.numpy() @ rot.T + shift
+    m = batch.agent_mask
+    np.testing.assert_allclose(out.numpy()[m], expected[m], atol=2e-3)
+    np.testing.assert_allclose(logit_out.numpy(), logit_ref.numpy(), atol=1e-4)
+
+
+def test_padding_does_not_change_real_agents(real_scenes):
+    torch.manual_seed(0)
+    model = BaselineForecaster(SMALL).eval()
+    scene = real_scenes[0]
+    tight = collate([scene])
+    padded = collate([scene], min_agents=scene.num_agents + 7, min_lanes=scene.num_lanes + 9)
+    with torch.no_grad():
+        a, la = run_model(model, tight)
+        b, lb = run_model(model, padded)
+    np.testing.assert_allclose(b.numpy()[0, : scene.num_agents], a.numpy()[0], atol=1e-4)
+    np.testing.assert_allclose(lb.numpy(), la.numpy(), atol=1e-4)
+
+
+def test_joint_selection_uses_whole_world():
+    gt = torch.zeros(1, 2, io_spec.FUT_STEPS, 2)
+    modes = torch.zeros(1, 2, io_spec.NUM_MODES, io_spec.FUT_STEPS, 2) + 5.0
+    modes[0, 0, 1] = 0.0  # world 1 perfect for agent 0 only: mean 2.5
+    modes[0, :, 2] = 1.0  # world 2 off by sqrt(2) for both: mean 1.41 -> best joint world
+    d = joint_displacement(modes, gt, torch.ones(1, 2, io_spec.FUT_STEPS, dtype=torch.bool))
+    assert int(d.argmin()) == 2
+    assert float(d[0, 1]) == pytest.approx(0.5 * math.hypot(5, 5))
+
+
+def test_short_overfit_reduces_loss(real_scenes):
+    torch.manual_seed(0)
+    model = BaselineForecaster(SMALL)
+    opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
+    batch = collate(real_scenes[:4])
+    t = to_torch(batch)
+    mask = t["fut_mask"] & t["agent_mask"][..., None]
+    losses = []
+    for _ in range(60):
+        modes, logits = run_model(model, batch)
+        loss, _ = joint_wta_loss(modes, logits, t["fut_xy"], mask)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert losses[-1] < 0.4 * losses[0]

@@ -1,0 +1,34 @@
+"""Shared fixtures: a few real scenes built from one small INTERACTION recording (cached per session)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from model.data.interaction import default_data_root
+
+SMALL_RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
+
+
+@pytest.fixture(scope="session")
+def data_root() -> Path:
+    root = default_data_root()
+    if not root.is_dir():
+        raise RuntimeError(f"real data not found at {root}; set SREFINER_DATA_ROOT")
+    return root
+
+
+@pytest.fixture(scope="session")
+def real_dataset(data_root, tmp_path_factory):
+    from model.data.dataset import SceneDataset
+
+    cache = tmp_path_factory.mktemp("scene_cache")
+    return SceneDataset(cache, [SMALL_RECORDING], data_root=data_root)
+
+
+@pytest.fixture(scope="session")
+def real_scenes(real_dataset):
+    """Eight real scenes with at least 3 context agents."""
+    picked = [real_dataset[i] for i in range(len(real_dataset)) if real_dataset[i].num_agents >= 3]
+    return picked[:8]

@@ -1,0 +1,109 @@
+"""SRefiner forward: masking, equivariance, ablation switches, overfitting real scenes."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from model.nn.geometry import rotate, rotation
+from model.refiner.config import TOPOLOGIES, RefinerConfig
+from model.refiner.loss import refinement_loss
+from model.refiner.network import SRefiner
+
+from .conftest import model_args
+
+
+def _model(topology: str = "full", **kw) -> SRefiner:
+    torch.manual_seed(0)
+    return SRefiner(RefinerConfig(topology=topology, dropout=0.0, **kw)).eval()
+
+
+def _pad(x: dict[str, torch.Tensor], agents: int, lanes: int) -> dict[str, torch.Tensor]:
+    """Append padded (zero, masked) agents and lanes."""
+    out = dict(x)
+    for k in ("modes", "pose", "agent_mask"):
+        out[k] = torch.cat([x[k], torch.zeros(x[k].shape[0], agents, *x[k].shape[2:], dtype=x[k].dtype)], 1)
+    for k in ("lanes", "lane_attr", "lane_mask"):
+        out[k] = torch.cat([x[k], torch.zeros(x[k].shape[0], lanes, *x[k].shape[2:], dtype=x[k].dtype)], 1)
+    return out
+
+
+def test_output_shape_and_first_iteration_is_a_refinement(real_inputs):
+    x = real_inputs
+    out = _model()(*model_args(x))
+    b, a, k, t, _ = x["modes"].shape
+    assert out.shape == (3, b, a, k, t, 2)
+    assert torch.isfinite(out).all()
+    assert (out[0] - x["modes"]).abs().amax() > 0  # the refiner actually moves the modes
+
+
+@pytest.mark.parametrize("topology", TOPOLOGIES)
+def test_padded_agents_and_lanes_do_not_change_real_outputs(real_inputs, topology):
+    model = _model(topology)
+    x = real_inputs
+    with torch.no_grad():
+        ref = model(*model_args(x))
+        got = model(*model_args(_pad(x, agents=4, lanes=7)))
+    m = x["agent_mask"]
+    a = m.shape[1]
+    torch.testing.assert_close(got[:, :, :a][:, m], ref[:, m], atol=1e-5, rtol=0)
+    assert torch.isfinite(got).all()
+
+
+@pytest.mark.parametrize("topology", ["full", "braid"])
+def test_rotating_and_translating_the_scene_rotates_and_translates_the_result(real_inputs, topology):
+    model = _model(topology)
+    x = real_inputs
+    phi, shift = 1.1, torch.tensor([37.0, -21.0])
+    r = rotation(torch.tensor(phi))
+    moved = dict(x)
+    move = lambda p: rotate(p, r) + shift  # noqa: E731
+    moved["modes"], moved["lanes"] = move(x["modes"]), move(x["lanes"])
+    moved["pose"] = torch.cat([move(x["pose"][..., :2]), x["pose"][..., 2:] + phi], -1)
+    with torch.no_grad():
+        ref, got = model(*model_args(x))[-1], model(*model_args(moved))[-1]
+    m = x["agent_mask"]
+    torch.testing.assert_close(got[m], move(ref)[m], atol=1e-4, rtol=0)
+
+
+@pytest.mark.parametrize("topology", TOPOLOGIES)
+def test_each_ablation_runs_forward_and_backward(real_inputs, topology):
+    torch.manual_seed(0)
+    model = SRefiner(RefinerConfig(topology=topology)).train()
+    x = real_inputs
+    out = model(*model_args(x))
+    loss = refinement_loss(out, x["fut_xy"], x["fut_mask"], x["agent_mask"], x["scored"])
+    loss.backward()
+    grads = [p.grad for p in model.parameters()]
+    assert all(g is not None and torch.isfinite(g).all() for g in grads)
+    assert sum(float(g.abs().sum()) for g in grads) > 0
+
+
+def test_static_topology_differs_from_progressive(real_inputs):
+    x = real_inputs
+    full, static = _model("full"), _model("full_static")
+    static.load_state_dict(full.state_dict())
+    with torch.no_grad():
+        a, b = full(*model_args(x)), static(*model_args(x))
+    torch.testing.assert_close(a[0], b[0])  # iteration 1 uses Y0 in both
+    assert (a[-1] - b[-1]).abs().amax() > 1e-6
+
+
+def test_overfits_a_few_real_scenes(real_scenes):
+    from .conftest import batch_inputs
+
+    x = batch_inputs(real_scenes[:4])
+    torch.manual_seed(0)
+    model = SRefiner(RefinerConfig(dropout=0.0)).train()
+    opt = torch.optim.AdamW(model.parameters(), lr=2e-3)
+    losses = []
+    for _ in range(60):
+        loss = refinement_loss(model(*model_args(x)), x["fut_xy"], x["fut_mask"], x["agent_mask"], x["scored"])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss))
+    assert math.isfinite(losses[-1])
+    assert losses[-1] < 0.5 * losses[0], losses[::10]

@@ -1,0 +1,98 @@
+"""Soft-braid features against hand-computed cases."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from model.nn.geometry import rotation, velocity_acceleration
+from model.refiner import topology as topo
+
+STEPS = 30
+DT = 0.1
+
+
+def _line(start: tuple[float, float], step: tuple[float, float]) -> torch.Tensor:
+    t = torch.arange(1, STEPS + 1, dtype=torch.float32)[:, None]
+    return torch.tensor(start) + t * torch.tensor(step)
+
+
+def _crossing():
+    """Agent 0 drives east from (0, 0) at 10 m/s; agent 1 north along x = 10, 2 steps behind a collision."""
+    traj = torch.stack([_line((0.0, 0.0), (1.0, 0.0)), _line((10.0, -12.0), (0.0, 1.0))])  # (A, T, 2)
+    origin = torch.tensor([[0.0, 0.0], [10.0, -12.0]])
+    heading = torch.tensor([0.0, math.pi / 2])
+    return traj[None, :, None], origin[None], rotation(heading)[None]  # (1, A, 1, T, 2), (1, A, 2), (1, A, 2, 2)
+
+
+def test_velocity_acceleration_prepends_present():
+    traj = _line((0.0, 0.0), (1.0, 0.5))
+    v, a = velocity_acceleration(traj, torch.zeros(2), DT)
+    torch.testing.assert_close(v, torch.tensor([10.0, 5.0]).expand(STEPS, 2))
+    torch.testing.assert_close(a, torch.zeros(STEPS, 2), atol=1e-4, rtol=0)
+
+
+def test_crossing_trajectories_soft_intersection():
+    traj, origin, rot = _crossing()
+    tt = topo.traj_traj(traj, origin, rot, DT)
+    # d^2(t) = (t - 9)^2 + (t - 11)^2 is smallest at t = 10: P_01 = (11, 0), P_10 = (10, -1).
+    assert tt.dist[0, 0, 0, 1].item() == pytest.approx(math.sqrt(2.0), abs=1e-5)
+    assert tt.dist[0, 0, 1, 0].item() == pytest.approx(math.sqrt(2.0), abs=1e-5)
+    s = 1 / math.sqrt(2.0)
+    # sigma(0 <- 1) in agent 0's frame (heading east): v_0, v_1, a_0, a_1, d, cos/sin of P_10 - P_01 = (-1, -1)
+    expect_01 = [10, 0, 0, 10, 0, 0, 0, 0, math.sqrt(2), -s, -s]
+    # sigma(1 <- 0) in agent 1's frame (heading north): v_1 = (10, 0), v_0 = (0, -10), direction (1, 1) -> (1, -1)
+    expect_10 = [10, 0, 0, -10, 0, 0, 0, 0, math.sqrt(2), s, -s]
+    torch.testing.assert_close(tt.feat[0, 0, 0, 1], torch.tensor(expect_01), atol=1e-4, rtol=0)
+    torch.testing.assert_close(tt.feat[0, 0, 1, 0], torch.tensor(expect_10), atol=1e-4, rtol=0)
+    assert tt.dist[0, 0, 0, 0].item() < 1e-5  # self pair
+
+
+def test_stopped_vehicle_has_zero_motion_features():
+    parked = torch.full((STEPS, 2), 3.0)
+    traj = torch.stack([parked, _line((0.0, 0.0), (1.0, 0.0))])[None, :, None]
+    origin = torch.tensor([[[3.0, 3.0], [0.0, 0.0]]])
+    rot = rotation(torch.tensor([[0.7, 0.0]]))
+    feat = topo.traj_traj(traj, origin, rot, DT).feat[0, 0, 0, 1]
+    torch.testing.assert_close(feat[[0, 1, 4, 5]], torch.zeros(4))  # v_0, a_0 of the parked car
+    assert feat[2:4].norm().item() == pytest.approx(10.0, abs=1e-4)  # the other car's speed
+    lanes = torch.tensor([[[[x, 3.0] for x in range(-4, 16, 2)]]], dtype=torch.float32)  # (1, 1, P, 2)
+    tl = topo.traj_lane(traj[:, :1], origin[:, :1], rot[:, :1], lanes, torch.ones(1, 1, dtype=torch.bool), 1, 5, DT)
+    torch.testing.assert_close(tl.feat[0, 0, 0, 0, :4], torch.zeros(4))
+
+
+def test_parallel_lanes_distance_direction_and_nearest():
+    traj = _line((0.0, 0.0), (1.0, 0.0))[None, None, None]  # east along y = 0
+    xs = torch.linspace(-5.0, 35.0, 10)
+    lane_at = lambda y: torch.stack([xs, torch.full_like(xs, y)], -1)  # noqa: E731
+    lanes = torch.stack([lane_at(30.0), lane_at(-5.0), lane_at(0.5), lane_at(2.0)])[None]  # (1, L=4, P, 2)
+    mask = torch.tensor([[True, True, False, True]])  # the closest lane (y = 0.5) is padding
+    tl = topo.traj_lane(traj, torch.zeros(1, 1, 2), rotation(torch.zeros(1, 1)), lanes, mask, 3, 5, DT)
+    assert tl.idx[0, 0, 0].tolist() == [3, 1, 0]  # nearest real lanes first: y = 2, y = -5, y = 30
+    torch.testing.assert_close(tl.dist[0, 0, 0], torch.tensor([2.0, 5.0, 30.0]), atol=1e-4, rtol=0)
+    torch.testing.assert_close(tl.feat[0, 0, 0, 0], torch.tensor([10.0, 0, 0, 0, 2.0, 0, 1]), atol=1e-4, rtol=0)
+    torch.testing.assert_close(tl.feat[0, 0, 0, 1, 5:], torch.tensor([0.0, -1.0]), atol=1e-5, rtol=0)
+    torch.testing.assert_close(tl.lanes_local[0, 0, 0, 0], lane_at(2.0))
+
+
+def test_lane_crossing_time_in_agent_frame():
+    """A north-heading agent approaches a lane across its path at y = 15.3: t_ik = 14, lane straight ahead."""
+    traj = _line((0.0, 0.0), (0.0, 1.0))[None, None, None]  # north along x = 0
+    ys = torch.linspace(-10.0, 10.0, 10)
+    lane = torch.stack([ys, torch.full_like(ys, 15.3)], -1)[None, None]  # horizontal lane at y = 15.3
+    rot = rotation(torch.full((1, 1), math.pi / 2))
+    tl = topo.traj_lane(traj, torch.zeros(1, 1, 2), rot, lane, torch.ones(1, 1, dtype=torch.bool), 1, 5, DT)
+    assert tl.dist[0, 0, 0, 0].item() == pytest.approx(0.3, abs=1e-4)  # waypoint 14 is (0, 15)
+    # in the agent's frame: speed 10 m/s along +x, lane straight ahead (+x)
+    torch.testing.assert_close(tl.feat[0, 0, 0, 0], torch.tensor([10.0, 0, 0, 0, 0.3, 1, 0]), atol=1e-4, rtol=0)
+
+
+def test_braid_mask():
+    traj, _, _ = _crossing()  # paths cross at (10, 0): agent 0 at step 9, agent 1 at step 11
+    far = _line((100.0, 100.0), (1.0, 0.0))[None, None, None]
+    m = topo.braid_mask(torch.cat([traj, far], 1), eps=0.5)[0, 0]
+    assert m.tolist() == [[True, True, False], [True, True, False], [False, False, True]]
+    side_by_side = torch.cat([traj[:, :1], traj[:, :1] + torch.tensor([0.0, 1.5])], 1)
+    assert topo.braid_mask(side_by_side, eps=2.0)[0, 0, 0, 1].item()
