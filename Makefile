@@ -33,3 +33,11 @@ serve: install
 
 clean-cache:
 	rm -rf .cache
+
+# Serving image (buildah, no Docker engine): local base image, host-built wheelhouse, deploy/Dockerfile.
+image: install
+	scripts/image.sh
+
+# Runs the built image locked down on 127.0.0.1 and checks health, real Refine calls, /metrics, SIGTERM.
+image-test: install
+	scripts/image_test.sh

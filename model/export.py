@@ -93,7 +93,14 @@ def export_onnx(
             opset_version=OPSET,
             dynamo=False,
         )
-    onnx.checker.check_model(onnx.load(str(path)), full_check=True)
+    proto = onnx.load(str(path))
+    onnx.checker.check_model(proto, full_check=True)
+    names = ([i.name for i in proto.graph.input], [o.name for o in proto.graph.output])
+    want = ([t.name for t in contract.inputs], [t.name for t in contract.outputs])
+    if names != want:  # the TorchScript exporter silently drops inputs that forward() does not use
+        raise ValueError(
+            f"{contract.name}: exported I/O {names} != contract {want} (unused inputs are dropped)"
+        )
     sidecar = sidecar_dict(contract, path, metadata)
     path.with_suffix(".json").write_text(json.dumps(sidecar, indent=2, sort_keys=True, default=str) + "\n")
     return sidecar
@@ -166,7 +173,9 @@ def run(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("export", help="export baseline/refiner checkpoints to ONNX + sidecar JSON")
-    p.add_argument("--baseline-ckpt", help="baseline checkpoint (model.baseline.network.build_from_checkpoint)")
+    p.add_argument(
+        "--baseline-ckpt", help="baseline checkpoint (model.baseline.network.build_from_checkpoint)"
+    )
     p.add_argument("--refiner-ckpt", help="refiner checkpoint (model.refiner.network.build_from_checkpoint)")
     p.add_argument("--out", default="artifacts", help="output directory (default: artifacts/)")
     p.add_argument("--atol", type=float, default=1e-3, help="max allowed onnxruntime-vs-torch abs error (m)")

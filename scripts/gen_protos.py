@@ -1,4 +1,4 @@
-"""The only producer of the gRPC stubs in `service/_proto/` (committed; `tests/test_contract.py` checks they are fresh).
+"""The only producer of the gRPC stubs in `service/_proto/` (committed; freshness tested).
 
 Usage: python scripts/gen_protos.py [--out DIR]   (default: service/_proto under the repo root)
 

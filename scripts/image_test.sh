@@ -15,14 +15,14 @@ export CONTAINERS_CONF=${CONTAINERS_CONF:-$PWD/deploy/containers.conf}
 name="srefiner-image-test-$$"
 
 podman image exists "$IMAGE" || { echo "image_test: $IMAGE not built (run: make image)" >&2; exit 1; }
-if podman run --rm --entrypoint /opt/venv/bin/python "$IMAGE" -c 'import torch' 2>/dev/null; then
+if podman run --rm --health-interval disable --entrypoint /opt/venv/bin/python "$IMAGE" -c 'import torch' 2>/dev/null; then
   echo "image_test: FAIL: torch is importable in the serving image" >&2; exit 1
 fi
-if podman run --rm --entrypoint /bin/ls "$IMAGE" /opt/srefiner/models | grep -q MODELS_MISSING; then
+if podman run --rm --health-interval disable --entrypoint /bin/ls "$IMAGE" /opt/srefiner/models | grep -q MODELS_MISSING; then
   echo "image_test: FAIL: the image was built without models (artifacts/*.onnx missing)" >&2; exit 1
 fi
 
-cleanup() { podman rm -f -t 0 "$name" >/dev/null 2>&1 || true; }
+cleanup() { podman rm -f -t 0 "$name" >/dev/null 2>&1 || true; }  # (podman logs harmless systemd errors)
 trap cleanup EXIT
 podman run -d --name "$name" \
   --read-only --read-only-tmpfs=false --cap-drop ALL --security-opt no-new-privileges --user 10001:10001 \
@@ -35,9 +35,8 @@ if ! OMP_NUM_THREADS=1 "$PY" deploy/smoke_client.py --addr "127.0.0.1:$GRPC_PORT
   podman logs "$name" >&2
   exit 1
 fi
-health=$(podman healthcheck run "$name" 2>&1 && echo healthy || echo unhealthy)
-echo "image_test: image HEALTHCHECK: $health" >&2
-[ "$health" = healthy ] || exit 1
+podman healthcheck run "$name" >&2 || { echo "image_test: FAIL: image HEALTHCHECK unhealthy" >&2; exit 1; }
+echo "image_test: image HEALTHCHECK (grpc.health.v1 inside the container): healthy" >&2
 user=$(podman exec "$name" id -u)
 [ "$user" = 10001 ] || { echo "image_test: FAIL: runs as uid $user" >&2; exit 1; }
 if podman exec "$name" sh -c 'touch /opt/srefiner/x || touch /tmp/x' 2>/dev/null; then

@@ -90,16 +90,25 @@ class MicroBatcher:
         if not self._admitting:
             raise ServiceError(grpc.StatusCode.UNAVAILABLE, "server is draining")
         if self._queued_scenes + len(scenes) > self._limits.max_queue:
-            raise ServiceError(grpc.StatusCode.RESOURCE_EXHAUSTED,
-                               f"queue full ({self._queued_scenes} scenes queued, limit "
-                               f"{self._limits.max_queue}); retry with backoff", "queue_full")
+            raise ServiceError(
+                grpc.StatusCode.RESOURCE_EXHAUSTED,
+                f"queue full ({self._queued_scenes} scenes queued, limit "
+                f"{self._limits.max_queue}); retry with backoff",
+                "queue_full",
+            )
         if timeout_s is not None and timeout_s < self.estimate_s():
-            raise ServiceError(grpc.StatusCode.DEADLINE_EXCEEDED,
-                               f"deadline {timeout_s * 1e3:.1f} ms < estimated {self.estimate_s() * 1e3:.1f} ms",
-                               "deadline")
+            raise ServiceError(
+                grpc.StatusCode.DEADLINE_EXCEEDED,
+                f"deadline {timeout_s * 1e3:.1f} ms < estimated {self.estimate_s() * 1e3:.1f} ms",
+                "deadline",
+            )
         now = time.monotonic()
-        job = _Job(scenes, sum(s.num_agents for s in scenes), None if timeout_s is None else now + timeout_s,
-                   asyncio.get_running_loop().create_future())
+        job = _Job(
+            scenes,
+            sum(s.num_agents for s in scenes),
+            None if timeout_s is None else now + timeout_s,
+            asyncio.get_running_loop().create_future(),
+        )
         self._jobs.append(job)
         self._queued_scenes += len(scenes)
         m.QUEUE_DEPTH.inc(len(scenes))
@@ -144,12 +153,15 @@ class MicroBatcher:
         """Drop cancelled jobs and jobs that can no longer finish before their deadline."""
         now, keep = time.monotonic(), []
         for job in batch:
-            if job.future.done():
-                m.REJECTIONS.labels("cancelled").inc()
-            elif job.deadline is not None and job.deadline < now + self._batch_s:
+            if job.future.done():  # cancelled RPC (counted by the servicer)
+                continue
+            if job.deadline is not None and job.deadline < now + self._batch_s:
                 m.REJECTIONS.labels("deadline").inc()
-                job.future.set_exception(ServiceError(
-                    grpc.StatusCode.DEADLINE_EXCEEDED, "deadline expired while queued; not run", None))
+                job.future.set_exception(
+                    ServiceError(
+                        grpc.StatusCode.DEADLINE_EXCEEDED, "deadline expired while queued; not run", None
+                    )
+                )
             else:
                 m.QUEUE_TIME.labels(self.name).observe(now - job.enqueued)
                 keep.append(job)
@@ -178,8 +190,11 @@ class MicroBatcher:
                 if not job.future.done():
                     job.future.set_exception(err)
         else:
-            self._batch_s = 0.8 * self._batch_s + 0.2 * (time.monotonic() - t0) if self._batch_s else (
-                time.monotonic() - t0)
+            self._batch_s = (
+                0.8 * self._batch_s + 0.2 * (time.monotonic() - t0)
+                if self._batch_s
+                else (time.monotonic() - t0)
+            )
             i = 0
             for job in batch:
                 if not job.future.done():

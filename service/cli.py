@@ -23,9 +23,13 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-batch-scenes", type=int, help="scene cap per batch (default 32)")
     p.add_argument("--max-batch-agents", type=int, help="agent cap per batch (default 1024)")
     p.add_argument("--max-queue-delay-ms", type=float, help="max wait for a batch to fill (default 2)")
-    p.add_argument("--max-queue", type=int, help="max queued scenes; beyond: RESOURCE_EXHAUSTED (default 256)")
+    p.add_argument(
+        "--max-queue", type=int, help="max queued scenes; beyond: RESOURCE_EXHAUSTED (default 256)"
+    )
     p.add_argument("--grace-s", type=float, help="drain limit on SIGTERM (default 10)")
-    p.add_argument("--drain-delay-s", type=float, help="readiness NOT_SERVING before refusing work (default 0)")
+    p.add_argument(
+        "--drain-delay-s", type=float, help="readiness NOT_SERVING before refusing work (default 0)"
+    )
     p.add_argument("--max-message-bytes", type=int, help="gRPC max send/receive message (default 32 MiB)")
     p.add_argument("--tls-cert", help="server certificate (PEM); with --tls-key enables TLS")
     p.add_argument("--tls-key", help="server private key (PEM)")

@@ -55,15 +55,25 @@ def _lanes(lanes: np.ndarray | None, attr: np.ndarray | None) -> list[pb.Lane]:
     if attr is None:
         return [pb.Lane(points_xy=p) for p in flat]
     sub = 1 + np.argmax(attr[:, 3:6], axis=1)  # road, highway, other -> enum 1..3
-    return [pb.Lane(points_xy=p, width=float(a[0]), one_way=bool(a[1] > 0.5), intersection=bool(a[2] > 0.5),
-                    subtype=int(s)) for p, a, s in zip(flat, attr, sub, strict=True)]
+    return [
+        pb.Lane(
+            points_xy=p,
+            width=float(a[0]),
+            one_way=bool(a[1] > 0.5),
+            intersection=bool(a[2] > 0.5),
+            subtype=int(s),
+        )
+        for p, a, s in zip(flat, attr, sub, strict=True)
+    ]
 
 
 def result_arrays(res: pb.SceneResult) -> dict[str, np.ndarray]:
     """ids (A,), refined (A, K, T, 2), baseline (A, K, T, 2) when present, mode_probs (K,) when present."""
     n = len(res.agents)
-    out = {"ids": np.array([a.id for a in res.agents], np.int64),
-           "refined": np.array([a.refined_xy for a in res.agents], np.float32).reshape(n, K, T, 2)}
+    out = {
+        "ids": np.array([a.id for a in res.agents], np.int64),
+        "refined": np.array([a.refined_xy for a in res.agents], np.float32).reshape(n, K, T, 2),
+    }
     if n and len(res.agents[0].baseline_xy):
         out["baseline"] = np.array([a.baseline_xy for a in res.agents], np.float32).reshape(n, K, T, 2)
     if len(res.mode_probs):
@@ -72,8 +82,10 @@ def result_arrays(res: pb.SceneResult) -> dict[str, np.ndarray]:
 
 
 def channel_options(max_message_bytes: int = DEFAULT_MAX_MESSAGE_BYTES) -> list[tuple[str, int]]:
-    return [("grpc.max_receive_message_length", max_message_bytes),
-            ("grpc.max_send_message_length", max_message_bytes)]
+    return [
+        ("grpc.max_receive_message_length", max_message_bytes),
+        ("grpc.max_send_message_length", max_message_bytes),
+    ]
 
 
 def credentials(ca: str | None, cert: str | None = None, key: str | None = None) -> grpc.ChannelCredentials:
@@ -84,10 +96,17 @@ def credentials(ca: str | None, cert: str | None = None, key: str | None = None)
 class RefinerClient:
     """Blocking client; every call carries a deadline (`timeout_s`)."""
 
-    def __init__(self, target: str, timeout_s: float = 5.0, creds: grpc.ChannelCredentials | None = None,
-                 max_message_bytes: int = DEFAULT_MAX_MESSAGE_BYTES) -> None:
+    def __init__(
+        self,
+        target: str,
+        timeout_s: float = 5.0,
+        creds: grpc.ChannelCredentials | None = None,
+        max_message_bytes: int = DEFAULT_MAX_MESSAGE_BYTES,
+    ) -> None:
         opts = channel_options(max_message_bytes)
-        self.channel = (grpc.secure_channel(target, creds, opts) if creds else grpc.insecure_channel(target, opts))
+        self.channel = (
+            grpc.secure_channel(target, creds, opts) if creds else grpc.insecure_channel(target, opts)
+        )
         self.stub = pb_grpc.RefinerServiceStub(self.channel)
         self.timeout_s = timeout_s
 

@@ -6,6 +6,7 @@ lanes of any length are cut and resampled for all lanes of a scene at once.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -76,14 +77,16 @@ def _length_message(field: str, got: int, want: int, what: str) -> str:
 
 
 def _check_values(arr: np.ndarray, path: str, field: str, index_div: int) -> None:
-    """Raise Invalid naming `field[index]` (index = flat index // index_div) at the first non-finite/huge value."""
+    """Raise Invalid naming `field[flat index // index_div]` at each non-finite or huge value (a few)."""
     bad = ~np.isfinite(arr) | (np.abs(arr) > MAX_ABS_COORD)
     if not bad.any():
         return
     violations = []
     for row, col in np.argwhere(bad)[:MAX_VIOLATIONS]:
         v = arr[row, col]
-        desc = "non-finite value" if not np.isfinite(v) else f"|value| > {MAX_ABS_COORD:g} m (metres expected)"
+        desc = (
+            "non-finite value" if not np.isfinite(v) else f"|value| > {MAX_ABS_COORD:g} m (metres expected)"
+        )
         violations.append((f"{path}.agents[{row}].{field}[{col // index_div}]", desc))
     raise Invalid(violations)
 
@@ -108,11 +111,19 @@ def _agents(scene: pb.Scene, path: str, need_modes: bool, need_history: bool) ->
         flat = _packed(agents, "modes_xy", MODE_FLOATS, path, f"K*T*2 = {K}*{T}*2 for Refine")
         _check_values(flat, path, "modes_xy", T * 2)
         modes = flat.reshape(n, K, T, 2)
-    hist_xy, hist_mask = _history(agents, path, pose, need_history)
+    if need_history:
+        hist_xy, hist_mask = _history(agents, path, pose, required=True)
+    else:  # Refine: history is optional and unused by the refiner; only the present pose is kept
+        hist_xy = np.zeros((n, H, 2), np.float32)
+        hist_xy[:, -1] = pose[:, :2]
+        hist_mask = np.zeros((n, H), bool)
+        hist_mask[:, -1] = True
     return ids, pose, modes, hist_xy, hist_mask
 
 
-def _history(agents: Sequence[pb.Agent], path: str, pose: np.ndarray, required: bool) -> tuple[np.ndarray, ...]:
+def _history(
+    agents: Sequence[pb.Agent], path: str, pose: np.ndarray, required: bool
+) -> tuple[np.ndarray, ...]:
     n = len(agents)
     has = np.fromiter((len(a.history_xy) > 0 for a in agents), dtype=bool, count=n)
     if required and not has.all():
@@ -163,29 +174,48 @@ def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
     bad = (counts < 4) | (counts % 2 == 1)
     if bad.any():
         raise Invalid([(f"{path}.lanes[{_first_bad(bad)}].points_xy", "need [N][2] floats with N >= 2")])
-    pts = np.concatenate([np.asarray(ln.points_xy, dtype=np.float32) for ln in lanes]).reshape(-1, 2)
+    pts = np.fromiter(
+        itertools.chain.from_iterable(ln.points_xy for ln in lanes), np.float32, count=int(counts.sum())
+    ).reshape(-1, 2)
     fin = np.isfinite(pts).all(1) & (np.abs(pts) <= MAX_ABS_COORD).all(1)
     if not fin.all():
         lane_of = np.repeat(np.arange(len(lanes)), counts // 2)
         raise Invalid([(f"{path}.lanes[{lane_of[_first_bad(~fin)]}].points_xy", "non-finite or huge value")])
-    widths = np.array([ln.width if ln.HasField("width") else DEFAULT_LANE_WIDTH for ln in lanes], np.float32)
-    if not (np.isfinite(widths) & (widths > 0)).all():
-        raise Invalid([(f"{path}.lanes[{_first_bad(~(widths > 0))}].width", "must be finite and > 0")])
+    attr = lane_attributes(lanes)
+    if not (np.isfinite(attr[:, 0]) & (attr[:, 0] > 0)).all():
+        raise Invalid([(f"{path}.lanes[{_first_bad(~(attr[:, 0] > 0))}].width", "must be finite and > 0")])
     pieces, lane_of_piece = cut_and_resample(pts.astype(np.float64), counts // 2)
     if len(pieces) > io_spec.MAX_LANES:
-        raise Invalid([(f"{path}.lanes", f"{len(pieces)} lane pieces of <= {io_spec.LANE_MAX_LENGTH:g} m "
-                        f"> limit {io_spec.MAX_LANES}")])
-    return pieces.astype(np.float32), lane_attributes(lanes, widths)[lane_of_piece]
+        raise Invalid(
+            [
+                (
+                    f"{path}.lanes",
+                    f"{len(pieces)} lane pieces of <= {io_spec.LANE_MAX_LENGTH:g} m "
+                    f"> limit {io_spec.MAX_LANES}",
+                )
+            ]
+        )
+    return pieces.astype(np.float32), attr[lane_of_piece]
 
 
-def lane_attributes(lanes: Sequence[pb.Lane], widths: np.ndarray) -> np.ndarray:
-    """(N, C) float32 in io_spec.LANE_ATTRS order; UNSPECIFIED subtype counts as road."""
-    sub = np.fromiter((ln.subtype for ln in lanes), dtype=np.int64, count=len(lanes))
-    sub = np.where(sub == pb.LANE_SUBTYPE_UNSPECIFIED, pb.LANE_SUBTYPE_ROAD, sub)
+def lane_attributes(lanes: Sequence[pb.Lane]) -> np.ndarray:
+    """(N, C) float32 in io_spec.LANE_ATTRS order; missing width = 3.5 m; UNSPECIFIED subtype = road."""
+    raw = np.array(
+        [
+            (
+                ln.width if ln.HasField("width") else DEFAULT_LANE_WIDTH,
+                ln.one_way,
+                ln.intersection,
+                ln.subtype,
+            )
+            for ln in lanes
+        ],
+        np.float64,
+    ).reshape(len(lanes), 4)
+    sub = raw[:, 3].astype(np.int64)
+    sub = np.where((sub < pb.LANE_SUBTYPE_ROAD) | (sub > pb.LANE_SUBTYPE_OTHER), pb.LANE_SUBTYPE_ROAD, sub)
     attr = np.zeros((len(lanes), C), np.float32)
-    attr[:, 0] = widths
-    attr[:, 1] = [ln.one_way for ln in lanes]
-    attr[:, 2] = [ln.intersection for ln in lanes]
+    attr[:, :3] = raw[:, :3]
     attr[np.arange(len(lanes)), 2 + sub] = 1.0
     return attr
 
@@ -266,19 +296,29 @@ def collate(scenes: Sequence[SceneArrays]) -> dict[str, np.ndarray]:
 
 
 def status(code: int, message: str = "", violations: Sequence[tuple[str, str]] = ()) -> pb.Status:
-    return pb.Status(code=code, message=message,
-                     violations=[pb.FieldViolation(field=f, description=d) for f, d in violations])
+    return pb.Status(
+        code=code,
+        message=message,
+        violations=[pb.FieldViolation(field=f, description=d) for f, d in violations],
+    )
 
 
-def encode_result(res: pb.SceneResult, ids: np.ndarray, refined: np.ndarray,
-                  baseline: np.ndarray | None = None) -> None:
+def encode_result(
+    res: pb.SceneResult, ids: np.ndarray, refined: np.ndarray, baseline: np.ndarray | None = None
+) -> None:
     """Fill `res` with one AgentResult per agent; refined/baseline (A, K, T, 2)."""
     n = len(ids)
     ref_rows = refined.reshape(n, -1).tolist()
     id_list = ids.tolist()
     if baseline is None:
-        res.agents.extend([pb.AgentResult(id=i, refined_xy=r) for i, r in zip(id_list, ref_rows, strict=True)])
+        res.agents.extend(
+            [pb.AgentResult(id=i, refined_xy=r) for i, r in zip(id_list, ref_rows, strict=True)]
+        )
     else:
         base_rows = baseline.reshape(n, -1).tolist()
-        res.agents.extend([pb.AgentResult(id=i, refined_xy=r, baseline_xy=q)
-                           for i, r, q in zip(id_list, ref_rows, base_rows, strict=True)])
+        res.agents.extend(
+            [
+                pb.AgentResult(id=i, refined_xy=r, baseline_xy=q)
+                for i, r, q in zip(id_list, ref_rows, base_rows, strict=True)
+            ]
+        )

@@ -1,4 +1,4 @@
-"""ServiceConfig: frozen, built once at start from flags, then env `SREFINER_*`, then defaults; validated once."""
+"""ServiceConfig: frozen, built once at start from flags, then env `SREFINER_*`, then defaults; validated."""
 
 from __future__ import annotations
 
@@ -46,13 +46,22 @@ class ServiceConfig:
     def __post_init__(self) -> None:
         _check(0 <= self.port <= 65535, "port must be in 0..65535")
         _check(self.metrics_port <= 65535, "metrics_port must be <= 65535")
-        for name in ("intra_op_threads", "inter_op_threads", "inference_workers", "max_batch_scenes",
-                     "max_batch_agents", "max_queue", "max_message_bytes"):
+        for name in (
+            "intra_op_threads",
+            "inter_op_threads",
+            "inference_workers",
+            "max_batch_scenes",
+            "max_batch_agents",
+            "max_queue",
+            "max_message_bytes",
+        ):
             _check(getattr(self, name) >= 1, f"{name} must be >= 1")
         _check(self.max_queue_delay_ms >= 0, "max_queue_delay_ms must be >= 0")
         _check(self.grace_s >= 0 and self.drain_delay_s >= 0, "grace_s and drain_delay_s must be >= 0")
         _check((self.tls_cert is None) == (self.tls_key is None), "tls_cert and tls_key go together")
-        _check(self.tls_client_ca is None or self.tls_cert is not None, "tls_client_ca needs tls_cert/tls_key")
+        _check(
+            self.tls_client_ca is None or self.tls_cert is not None, "tls_client_ca needs tls_cert/tls_key"
+        )
         for p in (self.tls_cert, self.tls_key, self.tls_client_ca):
             _check(p is None or Path(p).is_file(), f"TLS file not found: {p}")
 
@@ -79,7 +88,9 @@ def _coerce(kind: Any, raw: Any) -> Any:
     return Path(text)  # Path and Path | None
 
 
-def load_config(overrides: Mapping[str, Any] | None = None, env: Mapping[str, str] | None = None) -> ServiceConfig:
+def load_config(
+    overrides: Mapping[str, Any] | None = None, env: Mapping[str, str] | None = None
+) -> ServiceConfig:
     """Flags (non-None `overrides`) win over env `SREFINER_*`, which wins over the defaults."""
     env = os.environ if env is None else env
     overrides = overrides or {}

@@ -37,17 +37,22 @@ def sha256_file(path: Path) -> str:
 
 
 def check_contract(sess: ort.InferenceSession, contract: ModelContract) -> None:
-    """Raise ContractError unless the session's inputs/outputs match the contract (names, order, dtype, rank, fixed dims)."""
-    for kind, got, want in (("input", sess.get_inputs(), contract.inputs),
-                            ("output", sess.get_outputs(), contract.outputs)):
+    """Raise ContractError unless the session's I/O match the contract (names, dtypes, ranks, dims)."""
+    for kind, got, want in (
+        ("input", sess.get_inputs(), contract.inputs),
+        ("output", sess.get_outputs(), contract.outputs),
+    ):
         if [g.name for g in got] != [w.name for w in want]:
-            raise ContractError(f"{contract.name}: {kind} names {[g.name for g in got]} != "
-                                f"{[w.name for w in want]}")
+            raise ContractError(
+                f"{contract.name}: {kind} names {[g.name for g in got]} != {[w.name for w in want]}"
+            )
         for g, w in zip(got, want, strict=True):
             if g.type != _ORT_TYPES[w.dtype]:
                 raise ContractError(f"{contract.name}: {kind} {w.name} has type {g.type}, want {w.dtype}")
             if len(g.shape) != len(w.axes):
-                raise ContractError(f"{contract.name}: {kind} {w.name} has rank {len(g.shape)}, want {len(w.axes)}")
+                raise ContractError(
+                    f"{contract.name}: {kind} {w.name} has rank {len(g.shape)}, want {len(w.axes)}"
+                )
             for dim, axis in zip(g.shape, w.axes, strict=True):
                 if isinstance(axis, int) and dim != axis:
                     raise ContractError(f"{contract.name}: {kind} {w.name} shape {g.shape} != {w.axes}")
@@ -90,8 +95,10 @@ class Engine:
 
     @classmethod
     def load(cls, model_dir: Path, intra: int, inter: int) -> Engine:
-        return cls(OnnxModel(model_dir, io_spec.BASELINE_CONTRACT, intra, inter),
-                   OnnxModel(model_dir, io_spec.REFINER_CONTRACT, intra, inter))
+        return cls(
+            OnnxModel(model_dir, io_spec.BASELINE_CONTRACT, intra, inter),
+            OnnxModel(model_dir, io_spec.REFINER_CONTRACT, intra, inter),
+        )
 
     def warm_up(self, agent_counts: tuple[int, ...] = (8, 32, 128), scenes: tuple[int, ...] = (1, 8)) -> None:
         """Run every model on zero-valued inputs of a few batch shapes (allocations, kernels)."""

@@ -6,7 +6,7 @@ import grpc
 
 
 class ServiceError(Exception):
-    """An RPC-level failure: `code` is the gRPC status, `reason` the srefiner_rejections_total label (or None)."""
+    """An RPC-level failure: `code` the gRPC status, `reason` the srefiner_rejections_total label."""
 
     def __init__(self, code: grpc.StatusCode, message: str, reason: str | None = None) -> None:
         super().__init__(message)

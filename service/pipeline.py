@@ -1,4 +1,4 @@
-"""The batch functions the micro-batchers run on executor threads: collate -> onnxruntime -> per-scene outputs."""
+"""Batch functions the micro-batchers run on executor threads: collate -> onnxruntime -> per-scene outputs."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from service.engine import Engine, OnnxModel
 
 @dataclass(frozen=True)
 class SceneOutput:
-    """One scene's answer. refined/baseline (A, K, T, 2) scene frame; probs (K,) or None; finite=False -> INTERNAL."""
+    """One scene's answer: refined/baseline (A, K, T, 2); probs (K,) or None; finite or not."""
 
     refined: np.ndarray
     baseline: np.ndarray | None
@@ -62,5 +62,7 @@ def predict_batch(engine: Engine, scenes: Sequence[SceneArrays]) -> list[SceneOu
     refined = _timed_run(engine.refiner, feeds)[0]
     ok = ok_base & _finite_per_scene("refiner", refined, feeds["agent_mask"])
     probs = _softmax(logits)
-    return [SceneOutput(refined[i, : s.num_agents], modes[i, : s.num_agents], probs[i], bool(ok[i]))
-            for i, s in enumerate(scenes)]
+    return [
+        SceneOutput(refined[i, : s.num_agents], modes[i, : s.num_agents], probs[i], bool(ok[i]))
+        for i, s in enumerate(scenes)
+    ]

@@ -43,7 +43,9 @@ NOT_SERVING = health_pb2.HealthCheckResponse.NOT_SERVING
 def _credentials(cfg: ServiceConfig) -> grpc.ServerCredentials:
     key, cert = Path(cfg.tls_key).read_bytes(), Path(cfg.tls_cert).read_bytes()
     ca = Path(cfg.tls_client_ca).read_bytes() if cfg.tls_client_ca else None
-    return grpc.ssl_server_credentials([(key, cert)], root_certificates=ca, require_client_auth=ca is not None)
+    return grpc.ssl_server_credentials(
+        [(key, cert)], root_certificates=ca, require_client_auth=ca is not None
+    )
 
 
 class RefinerServer:
@@ -63,16 +65,23 @@ class RefinerServer:
 
     async def start(self) -> int:
         cfg = self.cfg
-        opts = [("grpc.max_receive_message_length", cfg.max_message_bytes),
-                ("grpc.max_send_message_length", cfg.max_message_bytes),
-                ("grpc.so_reuseport", 0)]
+        opts = [
+            ("grpc.max_receive_message_length", cfg.max_message_bytes),
+            ("grpc.max_send_message_length", cfg.max_message_bytes),
+            ("grpc.so_reuseport", 0),
+        ]
         self._server = server = grpc.aio.server(options=opts)
         pb_grpc.add_RefinerServiceServicer_to_server(RefinerServicer(self.state), server)
         health_pb2_grpc.add_HealthServicer_to_server(self.health, server)
-        reflection.enable_server_reflection((SERVICE_NAME, health.SERVICE_NAME, reflection.SERVICE_NAME), server)
+        reflection.enable_server_reflection(
+            (SERVICE_NAME, health.SERVICE_NAME, reflection.SERVICE_NAME), server
+        )
         address = f"{cfg.host}:{cfg.port}"
-        self.port = (server.add_secure_port(address, _credentials(cfg)) if cfg.tls
-                     else server.add_insecure_port(address))
+        self.port = (
+            server.add_secure_port(address, _credentials(cfg))
+            if cfg.tls
+            else server.add_insecure_port(address)
+        )
         for name in READINESS_NAMES:
             await self.health.set(name, NOT_SERVING)
         m.READY.set(0)
@@ -94,15 +103,27 @@ class RefinerServer:
         loop = asyncio.get_running_loop()
         t0 = time.monotonic()
         engine = await loop.run_in_executor(
-            self.executor, Engine.load, cfg.model_dir, cfg.intra_op_threads, cfg.inter_op_threads)
+            self.executor, Engine.load, cfg.model_dir, cfg.intra_op_threads, cfg.inter_op_threads
+        )
         if cfg.warmup:
             await loop.run_in_executor(self.executor, engine.warm_up)
         for model in (engine.baseline, engine.refiner):
             meta = model.meta
-            m.MODEL_INFO.labels(meta.name, meta.version, meta.sha256, ort.__version__,
-                                str(cfg.intra_op_threads), str(cfg.inter_op_threads)).set(1)
-        limits = BatchLimits(cfg.max_batch_scenes, cfg.max_batch_agents, cfg.max_queue_delay_ms / 1e3,
-                             cfg.max_queue, cfg.inference_workers)
+            m.MODEL_INFO.labels(
+                meta.name,
+                meta.version,
+                meta.sha256,
+                ort.__version__,
+                str(cfg.intra_op_threads),
+                str(cfg.inter_op_threads),
+            ).set(1)
+        limits = BatchLimits(
+            cfg.max_batch_scenes,
+            cfg.max_batch_agents,
+            cfg.max_queue_delay_ms / 1e3,
+            cfg.max_queue,
+            cfg.inference_workers,
+        )
         st = self.state
         st.engine = engine
         st.refine = MicroBatcher("refiner", functools.partial(refine_batch, engine), self.executor, limits)

@@ -138,7 +138,7 @@ def _offlane_reference(pred, lanes, attr, lane_mask, agent_mask) -> int:
             continue
         p, on = pred[b, a, k, t], False
         for lane in np.nonzero(lane_mask[b])[0]:
-            for s0, s1 in zip(lanes[b, lane, :-1], lanes[b, lane, 1:]):
+            for s0, s1 in zip(lanes[b, lane, :-1], lanes[b, lane, 1:], strict=True):
                 u = np.clip(np.dot(p - s0, s1 - s0) / max(np.dot(s1 - s0, s1 - s0), 1e-12), 0, 1)
                 on |= np.linalg.norm(p - (s0 + u * (s1 - s0))) <= attr[b, lane, LANE_ATTRS.index("width")] / 2
         off += not on

@@ -40,18 +40,25 @@ def rel_pose_features(ref: Tensor, other: Tensor) -> Tensor:
 
 
 def gather_topk_lanes(xy: Tensor, lanes: Tensor, lane_mask: Tensor, k: int) -> tuple[Tensor, Tensor, Tensor]:
-    """The k lanes nearest to each point (by nearest lane point).
+    """The k lanes nearest to each point (by nearest lane point), for any number of lanes L.
 
+    k is fixed: k masked dummy lanes are appended so the exported graph never depends on L >= k.
     Args:
         xy: (B, A, 2) query points; lanes: (B, L, P, 2); lane_mask: (B, L).
     Returns:
-        idx (B, A, k) lane indices, dist (B, A, k) metres, valid (B, A, k); k is clipped to L.
+        idx (B, A, k) indices into lanes padded by `pad_lanes` (idx >= L are dummies), dist (B, A, k) metres,
+        valid (B, A, k).
     """
     d = torch.linalg.vector_norm(xy[:, :, None, None, :] - lanes[:, None], dim=-1).amin(-1)  # (B, A, L)
-    d = torch.where(lane_mask.unsqueeze(1), d, torch.full_like(d, 1e6))
-    k = min(k, lanes.shape[1])
+    far = torch.full_like(d, 1e6)
+    d = torch.cat([torch.where(lane_mask.unsqueeze(1), d, far), far[:, :, :1].expand(-1, -1, k)], dim=-1)
     dist, idx = torch.topk(d, k, dim=-1, largest=False)
     return idx, dist, dist < 1e5
+
+
+def pad_lanes(x: Tensor, k: int) -> Tensor:
+    """(B, L, ...) -> (B, L + k, ...) with k zero rows, the targets of dummy indices of `gather_topk_lanes`."""
+    return torch.cat([x, torch.zeros_like(x[:, :1]).expand(-1, k, *x.shape[2:])], dim=1)
 
 
 class RelativeAttention(nn.Module):

@@ -15,7 +15,15 @@ import torch
 from torch import Tensor, nn
 
 from model import io_spec
-from model.baseline.layers import MLP, RelativeAttention, gather_topk_lanes, rel_pose_features, to_local, to_scene
+from model.baseline.layers import (
+    MLP,
+    RelativeAttention,
+    gather_topk_lanes,
+    pad_lanes,
+    rel_pose_features,
+    to_local,
+    to_scene,
+)
 
 
 @dataclass(frozen=True)
@@ -25,7 +33,7 @@ class BaselineConfig:
     width: int = 128
     heads: int = 8
     enc_layers: int = 2
-    dec_layers: int = 2
+    dec_layers: int = 1
     lane_topk: int = io_spec.BASELINE_LANE_TOPK
     agent_radius: float = io_spec.TT_RADIUS
     dropout: float = 0.0
@@ -115,9 +123,11 @@ class BaselineForecaster(nn.Module):
     def _lane_context(self, pose: Tensor, lanes: Tensor, lane_attr: Tensor, lane_mask: Tensor):
         """Top-k nearest lanes per agent plus a learned null lane: keys (B, A, k+1, D), mask (B, A, k+1)."""
         x_l, lane_pose = self.lane(lanes, lane_attr)
-        idx, dist, valid = gather_topk_lanes(pose[..., :2], lanes, lane_mask, self.cfg.lane_topk)
+        k = self.cfg.lane_topk
+        idx, dist, valid = gather_topk_lanes(pose[..., :2], lanes, lane_mask, k)
         b = torch.arange(lanes.shape[0], device=lanes.device).view(-1, 1, 1)
-        pair = x_l[b, idx] + self.rel_l2a(rel_pose_features(pose.unsqueeze(2), lane_pose[b, idx]))
+        x_l, lane_pose = pad_lanes(x_l, k)[b, idx], pad_lanes(lane_pose, k)[b, idx]
+        pair = x_l + self.rel_l2a(rel_pose_features(pose.unsqueeze(2), lane_pose))
         pair = torch.cat([pair, self.null_lane.expand(*pair.shape[:2], 1, -1)], dim=2)
         valid = torch.cat([valid & (dist < io_spec.SCENE_LANE_RADIUS), torch.ones_like(valid[..., :1])], dim=2)
         return pair, valid
@@ -129,7 +139,8 @@ class BaselineForecaster(nn.Module):
         l_pair, l_mask = self._lane_context(pose, lanes, lane_attr, lane_mask)
         rel_in = rel_pose_features(pose.unsqueeze(2), pose.unsqueeze(1))  # (B, A, A, 5): j seen from i
         r_a2a = self.rel_a2a(rel_in)
-        eye = torch.eye(A, dtype=torch.bool, device=pose.device).unsqueeze(0)
+        order = torch.cumsum(torch.ones_like(agent_mask, dtype=torch.int64), dim=1)  # (B, A): 1..A
+        eye = order.unsqueeze(2) == order.unsqueeze(1)
         a_mask = (agent_mask.unsqueeze(1) & (rel_in[..., 4] < self.cfg.agent_radius)) | eye
         for lane_blk, agent_blk in zip(self.enc_lane, self.enc_agent):
             x = lane_blk(x, l_pair, l_mask, self_attend=False)

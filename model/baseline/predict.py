@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import hashlib
-
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -12,7 +10,7 @@ from tqdm import tqdm
 from model.baseline.network import build_from_checkpoint
 from model.baseline.train import run_model
 from model.data.scene import collate
-from model.predictions import save_predictions
+from model.refiner.data import save_predictions
 
 
 @torch.no_grad()
@@ -22,12 +20,12 @@ def cache_predictions(args: argparse.Namespace) -> None:
 
     torch.set_num_threads(args.threads)
     model, _ = build_from_checkpoint(args.checkpoint)
-    source = hashlib.sha256(args.checkpoint.read_bytes()).hexdigest()
     for rec in tqdm(all_recordings(args.data_root), desc="predict-cache", unit="rec"):
         ds = SceneDataset(args.cache_dir, [rec], data_root=args.data_root)
         out: list[np.ndarray] = []
+        windows = [ds.scene_id(j)[1] for j in range(len(ds))]
         for i in range(0, len(ds), 64):
             scenes = [ds[j] for j in range(i, min(i + 64, len(ds)))]
             modes, _ = run_model(model, collate(scenes))
             out.extend(modes[b, : s.num_agents].numpy() for b, s in enumerate(scenes))
-        save_predictions(args.pred_dir, rec, out, source)
+        save_predictions(args.pred_dir, rec, out, windows)

@@ -10,8 +10,6 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-EPS: float = 1e-6
-
 
 def rotation(heading: Tensor) -> Tensor:
     """(...,) radians -> (..., 2, 2) counter-clockwise rotation matrices."""
@@ -34,15 +32,10 @@ def safe_norm(vec: Tensor, eps: float = 1e-12) -> Tensor:
     return torch.sqrt(torch.clamp_min((vec * vec).sum(-1), eps))
 
 
-def direction(vec: Tensor, eps: float = EPS) -> Tensor:
-    """(..., 2) -> (..., 2) unit vector (cos, sin) of the vector's angle; (1, 0) for vectors shorter than eps.
-
-    Replaces atan2 followed by cos/sin (ONNX has no Atan2).
-    """
-    n = torch.sqrt((vec * vec).sum(-1, keepdim=True))
-    unit = vec / torch.clamp_min(n, eps)
-    fallback = torch.zeros_like(vec) + torch.tensor([1.0, 0.0], dtype=vec.dtype, device=vec.device)
-    return torch.where(n > eps, unit, fallback)
+def soft_direction(vec: Tensor, scale: float) -> Tensor:
+    """(..., 2) -> (..., 2) vec / sqrt(|vec|^2 + scale^2): (cos, sin) of the angle for |vec| >> scale, fading
+    continuously to 0 as |vec| -> 0 (the angle of a near-zero offset is numerical noise)."""
+    return vec / torch.sqrt((vec * vec).sum(-1, keepdim=True) + scale * scale)
 
 
 def velocity_acceleration(traj: Tensor, start: Tensor, dt: float) -> tuple[Tensor, Tensor]:

@@ -56,6 +56,9 @@ class SRefiner(nn.Module):
         self.stages = nn.ModuleList(_Stage(cfg) for _ in range(n_stages))
         self.iter_embed = nn.Parameter(torch.zeros(cfg.iters, d))
         self.head = MLP((d, 2 * d, t * 2))
+        with torch.no_grad():  # start close to the identity refinement: small, smooth first deltas
+            self.head[-1].weight.mul_(0.1)
+            self.head[-1].bias.zero_()
 
     @property
     def _tt_soft(self) -> bool:

@@ -16,10 +16,11 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from model.nn.geometry import direction, rotate_inv, safe_norm, velocity_acceleration
+from model.nn.geometry import rotate_inv, safe_norm, soft_direction, velocity_acceleration
 
 TT_FEATURES: int = 11  # v_i, v_j, a_i, a_j (2 each), d_ij, (cos, sin) theta_ij
 TL_FEATURES: int = 7  # v_i, a_i (2 each), d_ik, (cos, sin) theta_ik
+DIRECTION_SCALE: float = 0.1  # metres; offsets much shorter than this have no meaningful direction
 POSE_FEATURES: int = 4  # present position of j in frame i, (cos, sin) of the relative heading
 
 
@@ -72,7 +73,7 @@ def traj_traj(traj: Tensor, origin: Tensor, rot: Tensor, dt: float) -> TrajTrajT
     rot_i = rot[:, None, :, None]  # (B, 1, i, 1, 2, 2)
     parts = [gather_i(v), gather_j(v), gather_i(a), gather_j(a)]
     parts = [rotate_inv(p, rot_i) for p in parts]
-    theta = direction(rotate_inv(delta, rot_i))
+    theta = soft_direction(rotate_inv(delta, rot_i), DIRECTION_SCALE)
     return TrajTrajTopology(torch.cat([*parts, d.unsqueeze(-1), theta], -1), d)
 
 
@@ -86,10 +87,11 @@ def braid_mask(traj: Tensor, eps: float) -> Tensor:
     cross = torch.einsum("bkitc,bkjsc->bkijts", g, g)
     d2 = sq[:, :, :, None, :, None] + sq[:, :, None, :, None, :] - 2.0 * cross  # (B, K, i, j, t, s)
     steps = g.shape[-2]
-    off_diag = ~torch.eye(steps, dtype=torch.bool, device=traj.device)
+    t = torch.arange(steps, device=traj.device)
+    off_diag = t.unsqueeze(-1) != t  # t_i != t_j
     close = ((d2 < eps * eps) & off_diag).flatten(-2).any(-1)
-    agents = g.shape[2]
-    return close | torch.eye(agents, dtype=torch.bool, device=traj.device)
+    ids = torch.ones_like(g[0, 0, :, 0, 0]).cumsum(0)  # (A,), traced with a dynamic A
+    return close | (ids.unsqueeze(-1) == ids)
 
 
 def relative_pose(origin: Tensor, rot: Tensor) -> Tensor:
@@ -117,9 +119,9 @@ def preselect_lanes(traj: Tensor, lanes: Tensor, lane_mask: Tensor, k: int, stri
     p = lanes.index_select(-2, p_idx)  # (B, L, Ps, 2)
     pf = p.flatten(1, 2)  # (B, L*Ps, 2)
     d2 = (w * w).sum(-1, keepdim=True) + (pf * pf).sum(-1).unsqueeze(1) - 2.0 * w @ pf.transpose(1, 2)
-    d2 = d2.unflatten(2, (p.shape[1], p.shape[2])).amin(-1)  # (B, A*K*Ts, L)
-    d2 = d2.unflatten(1, (traj.shape[1], traj.shape[2], t_idx.shape[0])).amin(3)  # (B, A, K, L)
-    d2 = torch.where(lane_mask[:, None, None, :], d2, torch.full_like(d2, 1e12))
+    d2 = d2.unflatten(2, (-1, p.shape[2])).amin(-1)  # (B, A*K*Ts, L); -1 keeps A, L dynamic in ONNX
+    d2 = d2.unflatten(1, (-1, traj.shape[2], t_idx.shape[0])).amin(3)  # (B, A, K, L)
+    d2 = d2.masked_fill(~lane_mask[:, None, None, :], 1e12)
     return torch.topk(d2, k, dim=-1, largest=False, sorted=True).indices
 
 
@@ -127,11 +129,11 @@ def gather_lanes(lanes: Tensor, idx: Tensor) -> Tensor:
     """lanes (B, L, ...) and idx (B, A, K, M) -> (B, A, K, M, ...)."""
     flat = idx.flatten(1)  # (B, A*K*M)
     if lanes.dim() == 2:
-        return torch.gather(lanes, 1, flat).unflatten(1, idx.shape[1:])
+        return torch.gather(lanes, 1, flat).unflatten(1, (-1, *idx.shape[2:]))
     tail = lanes.shape[2:]
     src = lanes.flatten(2)
     out = torch.gather(src, 1, flat.unsqueeze(-1).expand(-1, -1, src.shape[-1]))
-    return out.unflatten(1, idx.shape[1:]).unflatten(-1, tail)
+    return out.unflatten(1, (-1, *idx.shape[2:])).unflatten(-1, tail)
 
 
 def point_to_polyline(points: Tensor, lines: Tensor) -> tuple[Tensor, Tensor]:
@@ -185,7 +187,7 @@ def traj_lane(
     v_t = torch.einsum("bakmt,baktc->bakmc", onehot_t, v)
     a_t = torch.einsum("bakmt,baktc->bakmc", onehot_t, a)
     rot_i = rot[:, :, None, None]  # (B, A, 1, 1, 2, 2)
-    theta = direction(rotate_inv(lane_pt - way_pt, rot_i))
+    theta = soft_direction(rotate_inv(lane_pt - way_pt, rot_i), DIRECTION_SCALE)
     feat = torch.cat([rotate_inv(v_t, rot_i), rotate_inv(a_t, rot_i), d.unsqueeze(-1), theta], -1)
     local = rotate_inv(sel - origin[:, :, None, None, None], rot_i.unsqueeze(-3))
     return TrajLaneTopology(idx, feat, d, local)

@@ -210,9 +210,9 @@ class Trainer:
             self.step += 1
             self.batch_in_epoch += 1
             scenes += len(batch.pose) * self.d.world
-            total += float(loss)
+            total += loss.item()
             rate = scenes / (time.perf_counter() - t0)
-            bar.set_postfix(loss=f"{float(loss):.3f}", scenes_s=f"{rate:.1f}")
+            bar.set_postfix(loss=f"{total / max(1, self.batch_in_epoch):.3f}", scenes_s=f"{rate:.1f}")
             bar.update()
             if self.step % 20 == 0:
                 self.log(
@@ -220,7 +220,7 @@ class Trainer:
                         "kind": "train",
                         "epoch": self.epoch,
                         "step": self.step,
-                        "loss": float(loss),
+                        "loss": loss.item(),
                         "lr": self.sched.get_last_lr()[0],
                         "scenes_per_s": rate,
                     }

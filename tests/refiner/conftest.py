@@ -27,5 +27,7 @@ def real_inputs(real_scenes) -> dict[str, torch.Tensor]:
     return batch_inputs(real_scenes[:3])
 
 
-def model_args(x: dict[str, torch.Tensor]) -> tuple[torch.Tensor, ...]:
-    return tuple(x[k] for k in INPUTS)
+@pytest.fixture(scope="session")
+def inputs_of():
+    """Function: list of real scenes -> contract inputs + GT tensors."""
+    return batch_inputs

@@ -11,8 +11,11 @@ from model.nn.geometry import rotate, rotation
 from model.refiner.config import TOPOLOGIES, RefinerConfig
 from model.refiner.loss import refinement_loss
 from model.refiner.network import SRefiner
+from model.refiner.train import INPUTS
 
-from .conftest import model_args
+
+def model_args(x: dict[str, torch.Tensor]) -> tuple[torch.Tensor, ...]:
+    return tuple(x[k] for k in INPUTS)
 
 
 def _model(topology: str = "full", **kw) -> SRefiner:
@@ -91,19 +94,19 @@ def test_static_topology_differs_from_progressive(real_inputs):
     assert (a[-1] - b[-1]).abs().amax() > 1e-6
 
 
-def test_overfits_a_few_real_scenes(real_scenes):
-    from .conftest import batch_inputs
-
-    x = batch_inputs(real_scenes[:4])
+def test_overfits_a_few_real_scenes(real_scenes, inputs_of):
+    x = inputs_of(real_scenes[:4])
     torch.manual_seed(0)
     model = SRefiner(RefinerConfig(dropout=0.0)).train()
     opt = torch.optim.AdamW(model.parameters(), lr=2e-3)
     losses = []
     for _ in range(60):
-        loss = refinement_loss(model(*model_args(x)), x["fut_xy"], x["fut_mask"], x["agent_mask"], x["scored"])
+        loss = refinement_loss(
+            model(*model_args(x)), x["fut_xy"], x["fut_mask"], x["agent_mask"], x["scored"]
+        )
         opt.zero_grad()
         loss.backward()
         opt.step()
-        losses.append(float(loss))
+        losses.append(loss.item())
     assert math.isfinite(losses[-1])
     assert losses[-1] < 0.5 * losses[0], losses[::10]

@@ -14,6 +14,11 @@ STEPS = 30
 DT = 0.1
 
 
+def _soft(d: float) -> float:
+    """Length of the soft (cos, sin) direction of an offset of length d (see geometry.soft_direction)."""
+    return d / math.sqrt(d * d + topo.DIRECTION_SCALE**2)
+
+
 def _line(start: tuple[float, float], step: tuple[float, float]) -> torch.Tensor:
     t = torch.arange(1, STEPS + 1, dtype=torch.float32)[:, None]
     return torch.tensor(start) + t * torch.tensor(step)
@@ -24,7 +29,11 @@ def _crossing():
     traj = torch.stack([_line((0.0, 0.0), (1.0, 0.0)), _line((10.0, -12.0), (0.0, 1.0))])  # (A, T, 2)
     origin = torch.tensor([[0.0, 0.0], [10.0, -12.0]])
     heading = torch.tensor([0.0, math.pi / 2])
-    return traj[None, :, None], origin[None], rotation(heading)[None]  # (1, A, 1, T, 2), (1, A, 2), (1, A, 2, 2)
+    return (
+        traj[None, :, None],
+        origin[None],
+        rotation(heading)[None],
+    )  # (1, A, 1, T, 2), (1, A, 2), (1, A, 2, 2)
 
 
 def test_velocity_acceleration_prepends_present():
@@ -40,10 +49,10 @@ def test_crossing_trajectories_soft_intersection():
     # d^2(t) = (t - 9)^2 + (t - 11)^2 is smallest at t = 10: P_01 = (11, 0), P_10 = (10, -1).
     assert tt.dist[0, 0, 0, 1].item() == pytest.approx(math.sqrt(2.0), abs=1e-5)
     assert tt.dist[0, 0, 1, 0].item() == pytest.approx(math.sqrt(2.0), abs=1e-5)
-    s = 1 / math.sqrt(2.0)
-    # sigma(0 <- 1) in agent 0's frame (heading east): v_0, v_1, a_0, a_1, d, cos/sin of P_10 - P_01 = (-1, -1)
+    s = _soft(math.sqrt(2.0)) / math.sqrt(2.0)
+    # sigma(0 <- 1), agent 0 frame (east): v_0, v_1, a_0, a_1, d, cos/sin of P_10 - P_01 = (-1, -1)
     expect_01 = [10, 0, 0, 10, 0, 0, 0, 0, math.sqrt(2), -s, -s]
-    # sigma(1 <- 0) in agent 1's frame (heading north): v_1 = (10, 0), v_0 = (0, -10), direction (1, 1) -> (1, -1)
+    # sigma(1 <- 0), agent 1 frame (north): v_1 = (10, 0), v_0 = (0, -10), direction (1, 1) -> (1, -1)
     expect_10 = [10, 0, 0, -10, 0, 0, 0, 0, math.sqrt(2), s, -s]
     torch.testing.assert_close(tt.feat[0, 0, 0, 1], torch.tensor(expect_01), atol=1e-4, rtol=0)
     torch.testing.assert_close(tt.feat[0, 0, 1, 0], torch.tensor(expect_10), atol=1e-4, rtol=0)
@@ -59,7 +68,9 @@ def test_stopped_vehicle_has_zero_motion_features():
     torch.testing.assert_close(feat[[0, 1, 4, 5]], torch.zeros(4))  # v_0, a_0 of the parked car
     assert feat[2:4].norm().item() == pytest.approx(10.0, abs=1e-4)  # the other car's speed
     lanes = torch.tensor([[[[x, 3.0] for x in range(-4, 16, 2)]]], dtype=torch.float32)  # (1, 1, P, 2)
-    tl = topo.traj_lane(traj[:, :1], origin[:, :1], rot[:, :1], lanes, torch.ones(1, 1, dtype=torch.bool), 1, 5, DT)
+    tl = topo.traj_lane(
+        traj[:, :1], origin[:, :1], rot[:, :1], lanes, torch.ones(1, 1, dtype=torch.bool), 1, 5, DT
+    )
     torch.testing.assert_close(tl.feat[0, 0, 0, 0, :4], torch.zeros(4))
 
 
@@ -72,8 +83,10 @@ def test_parallel_lanes_distance_direction_and_nearest():
     tl = topo.traj_lane(traj, torch.zeros(1, 1, 2), rotation(torch.zeros(1, 1)), lanes, mask, 3, 5, DT)
     assert tl.idx[0, 0, 0].tolist() == [3, 1, 0]  # nearest real lanes first: y = 2, y = -5, y = 30
     torch.testing.assert_close(tl.dist[0, 0, 0], torch.tensor([2.0, 5.0, 30.0]), atol=1e-4, rtol=0)
-    torch.testing.assert_close(tl.feat[0, 0, 0, 0], torch.tensor([10.0, 0, 0, 0, 2.0, 0, 1]), atol=1e-4, rtol=0)
-    torch.testing.assert_close(tl.feat[0, 0, 0, 1, 5:], torch.tensor([0.0, -1.0]), atol=1e-5, rtol=0)
+    torch.testing.assert_close(
+        tl.feat[0, 0, 0, 0], torch.tensor([10.0, 0, 0, 0, 2.0, 0, _soft(2.0)]), atol=1e-4, rtol=0
+    )
+    torch.testing.assert_close(tl.feat[0, 0, 0, 1, 5:], torch.tensor([0.0, -_soft(5.0)]), atol=1e-5, rtol=0)
     torch.testing.assert_close(tl.lanes_local[0, 0, 0, 0], lane_at(2.0))
 
 
@@ -86,7 +99,9 @@ def test_lane_crossing_time_in_agent_frame():
     tl = topo.traj_lane(traj, torch.zeros(1, 1, 2), rot, lane, torch.ones(1, 1, dtype=torch.bool), 1, 5, DT)
     assert tl.dist[0, 0, 0, 0].item() == pytest.approx(0.3, abs=1e-4)  # waypoint 14 is (0, 15)
     # in the agent's frame: speed 10 m/s along +x, lane straight ahead (+x)
-    torch.testing.assert_close(tl.feat[0, 0, 0, 0], torch.tensor([10.0, 0, 0, 0, 0.3, 1, 0]), atol=1e-4, rtol=0)
+    torch.testing.assert_close(
+        tl.feat[0, 0, 0, 0], torch.tensor([10.0, 0, 0, 0, 0.3, _soft(0.3), 0]), atol=1e-4, rtol=0
+    )
 
 
 def test_braid_mask():

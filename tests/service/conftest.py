@@ -1,76 +1,43 @@
-"""Service test fixtures: fixture ONNX models, an in-process server on 127.0.0.1:0 in its own loop thread."""
+"""Service test fixtures: fixture ONNX models and in-process servers (helpers live in svc_helpers.py).
+
+The helper modules are loaded by file path and registered under unique names, so test files can
+`from svc_helpers import ...` without any sys.path change and without clashing with tests/conftest.py.
+"""
 
 from __future__ import annotations
 
-import asyncio
 import dataclasses
-import threading
+import importlib.util
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-import grpc
-import numpy as np
 import pytest
-from fixture_models import export_fixtures
-from prometheus_client import REGISTRY
 
-from model import io_spec
-from service._proto import refiner_pb2_grpc as pb_grpc
-from service.client import channel_options, scene_to_proto
-from service.config import ServiceConfig
-from service.server import RefinerServer
 
-K, T = io_spec.NUM_MODES, io_spec.FUT_STEPS
+def _load(name: str):  # noqa: ANN202
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+fixture_models = _load("fixture_models")
+svc_helpers = _load("svc_helpers")
+ServerThread = svc_helpers.ServerThread
+ServiceConfig = svc_helpers.ServiceConfig
 
 
 @pytest.fixture(scope="session")
 def model_dir(tmp_path_factory) -> Path:
-    return export_fixtures(tmp_path_factory.mktemp("models"))
+    return fixture_models.export_fixtures(tmp_path_factory.mktemp("models"))
 
 
 @pytest.fixture(scope="session")
 def nan_model_dir(tmp_path_factory) -> Path:
-    return export_fixtures(tmp_path_factory.mktemp("nan_models"), nan_above=1000.0)
-
-
-class ServerThread:
-    """A RefinerServer running on a private event loop thread; `call` runs a coroutine there."""
-
-    def __init__(self, cfg: ServiceConfig) -> None:
-        self.loop = asyncio.new_event_loop()
-        self.thread = threading.Thread(target=self.loop.run_forever, daemon=True)
-        self.thread.start()
-        self.server = self.call(self._make(cfg))
-        self.port = self.call(self.server.start())
-        self.channel = grpc.insecure_channel(f"127.0.0.1:{self.port}", channel_options())
-        self.stub = pb_grpc.RefinerServiceStub(self.channel)
-
-    @staticmethod
-    async def _make(cfg: ServiceConfig) -> RefinerServer:
-        return RefinerServer(cfg)
-
-    def call(self, coro, timeout: float = 30.0):  # noqa: ANN001
-        return asyncio.run_coroutine_threadsafe(coro, self.loop).result(timeout)
-
-    def wait_ready(self) -> None:
-        self.call(self.server.wait_ready())
-
-    def slow_down(self, model: str, seconds: float) -> None:
-        """Make every `model` batch take at least `seconds` (wraps OnnxModel.run on the executor thread)."""
-        onnx_model = getattr(self.server.state.engine, model)
-        run = onnx_model.run
-
-        def slow(feeds):  # noqa: ANN001
-            threading.Event().wait(seconds)
-            return run(feeds)
-
-        onnx_model.run = slow
-
-    def close(self) -> None:
-        self.channel.close()
-        self.call(self.server.stop())
-        self.loop.call_soon_threadsafe(self.loop.stop)
-        self.thread.join(5)
+    return fixture_models.export_fixtures(tmp_path_factory.mktemp("nan_models"), nan_above=1000.0)
 
 
 @pytest.fixture
@@ -93,23 +60,3 @@ def make_server(model_dir) -> Iterator[Callable[..., ServerThread]]:
 @pytest.fixture
 def server(make_server) -> ServerThread:
     return make_server()
-
-
-def metric(name: str, **labels: str) -> float:
-    return REGISTRY.get_sample_value(name, labels) or 0.0
-
-
-def synthetic_scene(scene_id: str = "s", agents: int = 4, lanes: int = 3, seed: int = 0, x0: float = 0.0):
-    """A plausible refine scene: agents driving along +x, K modes fanning out, straight lanes."""
-    rng = np.random.default_rng(seed)
-    pose = np.zeros((agents, 3), np.float32)
-    pose[:, 0] = x0 + rng.uniform(-20, 20, agents)
-    pose[:, 1] = rng.uniform(-20, 20, agents)
-    steps = np.arange(1, T + 1, dtype=np.float32)
-    modes = np.zeros((agents, K, T, 2), np.float32)
-    modes[..., 0] = pose[:, None, None, 0] + steps * 1.0
-    modes[..., 1] = pose[:, None, None, 1] + np.linspace(-0.05, 0.05, K)[None, :, None] * steps
-    hist = pose[:, None, :2] - np.arange(io_spec.HIST_STEPS - 1, -1, -1, dtype=np.float32)[None, :, None] * [1, 0]
-    lane_pts = np.array([np.stack([np.linspace(-30, 30, 7), np.full(7, 3.5 * j)], -1) for j in range(lanes)],
-                        np.float32).reshape(lanes, 7, 2)
-    return scene_to_proto(scene_id, np.arange(agents), pose, modes, hist.astype(np.float32), None, lane_pts)

@@ -28,8 +28,9 @@ class TinyRefiner(nn.Module):
     def forward(self, modes, pose, agent_mask, lanes, lane_attr, lane_mask):  # noqa: ANN001
         rel = modes - pose[:, :, None, None, :2]
         feat = torch.cat([rel * 0.01, pose[:, :, None, None, :].expand(*modes.shape[:-1], 3) * 0.01], -1)
-        lane_term = (lanes.sum((1, 2, 3)) * 0.0 + lane_attr.sum((1, 2)) * 0.0
-                     + lane_mask.float().sum(1) * 0.0)[:, None, None, None, None]
+        lane_term = (
+            lanes.sum((1, 2, 3)) * 0.0 + lane_attr.sum((1, 2)) * 0.0 + lane_mask.float().sum(1) * 0.0
+        )[:, None, None, None, None]
         out = modes + 0.1 * self.mlp(feat) + lane_term
         out = out * agent_mask[:, :, None, None, None].float()
         if self.nan_above is not None:
@@ -49,11 +50,19 @@ class TinyBaseline(nn.Module):
         vel = (hist_xy[:, :, -1] - hist_xy[:, :, -2]) * both  # (B, A, 2) per step
         steps = torch.arange(1, T + 1, dtype=torch.float32)[:, None]  # (T, 1)
         normal = torch.stack([-vel[..., 1], vel[..., 0]], -1)
-        fut = (pose[:, :, None, None, :2] + steps * vel[:, :, None, None, :]
-               + self.spread[:, None, None] * steps * 0.05 * normal[:, :, None, None, :])
+        fut = (
+            pose[:, :, None, None, :2]
+            + steps * vel[:, :, None, None, :]
+            + self.spread[:, None, None] * steps * 0.05 * normal[:, :, None, None, :]
+        )
         fut = fut * agent_mask[:, :, None, None, None].float()
-        ctx = torch.stack([(vel.norm(dim=-1) * agent_mask.float()).sum(1),
-                           lane_mask.float().sum(1) + lanes.sum((1, 2, 3)) * 0.0 + lane_attr.sum((1, 2)) * 0.0], -1)
+        ctx = torch.stack(
+            [
+                (vel.norm(dim=-1) * agent_mask.float()).sum(1),
+                lane_mask.float().sum(1) + lanes.sum((1, 2, 3)) * 0.0 + lane_attr.sum((1, 2)) * 0.0,
+            ],
+            -1,
+        )
         return fut, self.logit(ctx * 0.01)
 
 
@@ -62,8 +71,15 @@ def export_fixtures(out: Path, nan_above: float | None = None) -> Path:
     torch.set_num_threads(1)
     meta = {"version": "test-0", "training_data": "none (test fixture)"}
     ref = TinyRefiner(nan_above)
-    export_onnx(ref, io_spec.REFINER_CONTRACT, example_inputs(io_spec.REFINER_CONTRACT), out / "refiner.onnx", meta)
+    export_onnx(
+        ref, io_spec.REFINER_CONTRACT, example_inputs(io_spec.REFINER_CONTRACT), out / "refiner.onnx", meta
+    )
     base = TinyBaseline()
-    export_onnx(base, io_spec.BASELINE_CONTRACT, example_inputs(io_spec.BASELINE_CONTRACT),
-                out / "baseline.onnx", meta)
+    export_onnx(
+        base,
+        io_spec.BASELINE_CONTRACT,
+        example_inputs(io_spec.BASELINE_CONTRACT),
+        out / "baseline.onnx",
+        meta,
+    )
     return out

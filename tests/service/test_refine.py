@@ -6,7 +6,7 @@ import grpc
 import numpy as np
 import onnxruntime as ort
 import pytest
-from conftest import metric, synthetic_scene
+from svc_helpers import metric, synthetic_scene
 
 from model import io_spec
 from service._proto import refiner_pb2 as pb
@@ -22,25 +22,42 @@ def _direct(model_dir, name: str, feeds: dict) -> list[np.ndarray]:
 
 
 def _real_proto(scene, modes):
-    return scene_to_proto(f"{scene.recording}#{scene.window}", scene.track_ids, scene.pose, modes,
-                          scene.hist_xy, scene.hist_mask, scene.lanes, scene.lane_attr, scene.size)
+    return scene_to_proto(
+        f"{scene.recording}#{scene.window}",
+        scene.track_ids,
+        scene.pose,
+        modes,
+        scene.hist_xy,
+        scene.hist_mask,
+        scene.lanes,
+        scene.lane_attr,
+        scene.size,
+    )
 
 
 def test_refine_round_trip_equals_onnxruntime(server, model_dir, real_scenes):
     scenes = real_scenes[:3]
     rng = np.random.default_rng(0)
-    modes = [s.pose[:, None, None, :2] + rng.normal(0, 2, (s.num_agents, K, T, 2)).astype(np.float32)
-             for s in scenes]
-    resp = server.stub.Refine(pb.RefineRequest(scenes=[_real_proto(s, m) for s, m in zip(scenes, modes)]),
-                              timeout=10)
+    modes = [
+        s.pose[:, None, None, :2] + rng.normal(0, 2, (s.num_agents, K, T, 2)).astype(np.float32)
+        for s in scenes
+    ]
+    resp = server.stub.Refine(
+        pb.RefineRequest(scenes=[_real_proto(s, m) for s, m in zip(scenes, modes, strict=True)]), timeout=10
+    )
     assert resp.refiner.version == "test-0" and len(resp.refiner.sha256) == 64
     for s, mo, res in zip(scenes, modes, resp.results, strict=True):
         assert res.status.code == 0, res.status.message
         got = result_arrays(res)
         np.testing.assert_array_equal(got["ids"], s.track_ids)
-        feeds = {"modes": mo[None], "pose": s.pose[None], "agent_mask": np.ones((1, s.num_agents), bool),
-                 "lanes": s.lanes[None], "lane_attr": s.lane_attr[None],
-                 "lane_mask": np.ones((1, s.num_lanes), bool)}
+        feeds = {
+            "modes": mo[None],
+            "pose": s.pose[None],
+            "agent_mask": np.ones((1, s.num_agents), bool),
+            "lanes": s.lanes[None],
+            "lane_attr": s.lane_attr[None],
+            "lane_mask": np.ones((1, s.num_lanes), bool),
+        }
         want = _direct(model_dir, "refiner", feeds)[0][0]
         np.testing.assert_allclose(got["refined"], want, atol=1e-4)
         assert not np.allclose(got["refined"], mo, atol=1e-3)  # the model changed something
@@ -52,12 +69,20 @@ def test_predict_runs_baseline_then_refiner(server, model_dir, real_scenes):
     res = resp.results[0]
     assert res.status.code == 0, res.status.message
     got = result_arrays(res)
-    feeds = {"hist_xy": s.hist_xy[None], "hist_mask": s.hist_mask[None], "pose": s.pose[None],
-             "agent_mask": np.ones((1, s.num_agents), bool), "lanes": s.lanes[None],
-             "lane_attr": s.lane_attr[None], "lane_mask": np.ones((1, s.num_lanes), bool)}
+    feeds = {
+        "hist_xy": s.hist_xy[None],
+        "hist_mask": s.hist_mask[None],
+        "pose": s.pose[None],
+        "agent_mask": np.ones((1, s.num_agents), bool),
+        "lanes": s.lanes[None],
+        "lane_attr": s.lane_attr[None],
+        "lane_mask": np.ones((1, s.num_lanes), bool),
+    }
     modes, logits = _direct(model_dir, "baseline", feeds)
     np.testing.assert_allclose(got["baseline"], modes[0], atol=1e-4)
-    refined = _direct(model_dir, "refiner", {**{k: feeds[k] for k in feeds if "hist" not in k}, "modes": modes})
+    refined = _direct(
+        model_dir, "refiner", {**{k: feeds[k] for k in feeds if "hist" not in k}, "modes": modes}
+    )
     np.testing.assert_allclose(got["refined"], refined[0][0], atol=1e-4)
     np.testing.assert_allclose(got["mode_probs"].sum(), 1.0, atol=1e-5)
     assert resp.baseline.sha256 and resp.refiner.sha256
@@ -98,7 +123,6 @@ CASES = [
     ("too_many_lanes", "scenes[1].lanes", "1025 lanes"),
     ("empty", "scenes[1].agents", "empty scene"),
     ("duplicate", "scenes[1].agents[1].id", "duplicate"),
-    ("history", "scenes[1].agents[1].history_xy", "history length"),
     ("lane", "scenes[1].lanes[0].points_xy", "N >= 2"),
 ]
 
@@ -117,11 +141,15 @@ def test_invalid_scene_names_field_and_spares_the_others(server, kind, field, te
     assert metric("srefiner_rejections_total", reason="invalid") == before + 1
 
 
-def test_predict_requires_history(server):
+@pytest.mark.parametrize(
+    ("cut", "text"), [(H * 2, "required by Predict"), (2, "history length")], ids=["missing", "short"]
+)
+def test_predict_validates_history(server, cut, text):
     sc = synthetic_scene("p")
-    del sc.agents[2].history_xy[:]
+    del sc.agents[2].history_xy[-cut:]
     res = server.stub.Predict(pb.PredictRequest(scenes=[sc]), timeout=10).results[0]
     assert res.status.code == INVALID and res.status.violations[0].field == "scenes[0].agents[2].history_xy"
+    assert text in res.status.message
 
 
 @pytest.mark.parametrize("n", [0, io_spec.MAX_SCENES_PER_REQUEST + 1], ids=["none", "too_many"])

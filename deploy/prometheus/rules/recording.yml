@@ -1,7 +1,6 @@
 # Recording rules over the server's metrics (names: service/METRICS.md).
 groups:
   - name: srefiner.recording
-    interval: 15s
     rules:
       # Per-scene latency quantiles by method and agent-count bucket ("1-8" .. "65-128").
       - record: srefiner:scene_latency_seconds:p50_by_agents

@@ -1,0 +1,62 @@
+"""ONNX export of the ExportWrapper; onnxruntime matches torch at two agent and lane counts."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+import torch
+
+from model import io_spec
+from model.refiner.config import RefinerConfig
+from model.refiner.network import ExportWrapper, SRefiner
+from model.refiner.train import INPUTS
+
+NAMES_IN = [t.name for t in io_spec.REFINER_CONTRACT.inputs]
+NAMES_OUT = [t.name for t in io_spec.REFINER_CONTRACT.outputs]
+
+
+@pytest.fixture(scope="module", params=["full", "braid"])
+def exported(request, tmp_path_factory, real_scenes, inputs_of):
+    torch.manual_seed(0)
+    wrapper = ExportWrapper(SRefiner(RefinerConfig(topology=request.param))).eval()
+    x = inputs_of(real_scenes[:2])
+    path = tmp_path_factory.mktemp("onnx") / "refiner.onnx"
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            wrapper,
+            tuple(x[k] for k in INPUTS),
+            str(path),
+            input_names=NAMES_IN,
+            output_names=NAMES_OUT,
+            dynamic_axes=io_spec.REFINER_CONTRACT.dynamic_axes(),
+            opset_version=17,
+            dynamo=False,
+        )
+    return wrapper, ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+
+
+def test_contract_names(exported):
+    _, sess = exported
+    assert [i.name for i in sess.get_inputs()] == NAMES_IN
+    assert [o.name for o in sess.get_outputs()] == NAMES_OUT
+
+
+@pytest.mark.parametrize("pick", [slice(2, 5), slice(5, 6)], ids=["3-scenes", "1-scene"])
+def test_onnxruntime_matches_torch(exported, real_scenes, inputs_of, pick):
+    wrapper, sess = exported
+    x = inputs_of(real_scenes[pick])
+    if pick.start == 5:  # grow the agent and lane axes with padding beyond anything seen at export
+        x = dict(x)
+        for k in ("modes", "pose", "agent_mask"):
+            x[k] = torch.cat([x[k], torch.zeros(1, 3, *x[k].shape[2:], dtype=x[k].dtype)], 1)
+        for k in ("lanes", "lane_attr", "lane_mask"):
+            x[k] = torch.cat([x[k], torch.zeros(1, 40, *x[k].shape[2:], dtype=x[k].dtype)], 1)
+    with torch.no_grad():
+        ref = wrapper(*(x[k] for k in INPUTS)).numpy()
+    (got,) = sess.run(None, {k: x[k].numpy() for k in INPUTS})
+    assert got.shape == ref.shape == tuple(x["modes"].shape)
+    assert float(np.abs(got - ref).max()) <= 1e-4

@@ -1,0 +1,70 @@
+"""Joint WTA Huber loss and the baseline-prediction file format."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from model.refiner.data import Predictions, load_predictions, save_predictions
+from model.refiner.loss import joint_best_world, refinement_loss
+
+
+def _scene():
+    gt = torch.zeros(1, 3, 4, 2)
+    gt[..., 0] = torch.arange(4.0)
+    fut_mask = torch.ones(1, 3, 4, dtype=torch.bool)
+    agent_mask = torch.tensor([[True, True, False]])
+    scored = torch.tensor([[True, True, False]])
+    return gt, fut_mask, agent_mask, scored
+
+
+def test_best_world_is_joint_over_scored_agents():
+    gt, fut_mask, _, scored = _scene()
+    pred = gt[:, :, None].repeat(1, 1, 2, 1, 1)
+    pred[0, 0, 0] += 1.0  # world 0: agent 0 off by 1 m, agent 1 exact -> mean 0.5
+    pred[0, 1, 1] += 0.8  # world 1: agent 1 off by 0.8 m               -> mean 0.4
+    pred[0, 2, 1] += 100.0  # an unscored padded agent must not matter
+    assert joint_best_world(pred, gt, fut_mask, scored).tolist() == [1]
+
+
+def test_loss_is_huber_of_each_iterations_best_world_averaged():
+    gt, fut_mask, agent_mask, scored = _scene()
+    pred = gt[:, :, None].repeat(1, 1, 2, 1, 1)
+    it1 = pred.clone()
+    it1[0, :2, 0] += torch.tensor([0.5, 0.0])  # best world 0 (x off by 0.5 m on both agents)
+    it1[0, :2, 1] += 3.0
+    it2 = pred.clone()
+    it2[0, :2, 1] += torch.tensor([2.0, 0.0])  # best world 1 (x off by 2 m), world 0 worse
+    it2[0, :2, 0] += 5.0
+    it2[0, 2] = 1e3  # padded agent: masked out
+    out = torch.stack([it1, it2])
+    huber1 = 0.5 * 0.5**2 / 2  # per coordinate mean: x has 0.125, y has 0
+    huber2 = (2.0 - 0.5) / 2
+    loss = refinement_loss(out, gt, fut_mask, agent_mask, scored, beta=1.0)
+    assert loss.item() == pytest.approx((huber1 + huber2) / 2, rel=1e-6)
+
+
+def test_masked_future_steps_are_not_regressed():
+    gt, fut_mask, agent_mask, scored = _scene()
+    pred = gt[:, :, None].repeat(1, 1, 1, 1, 1)
+    pred[0, 1, 0, 3] += 50.0
+    fut_mask[0, 1, 3] = False
+    assert refinement_loss(pred[None], gt, fut_mask, agent_mask, scored).item() == 0.0
+
+
+def test_predictions_round_trip(tmp_path):
+    rng = np.random.default_rng(0)
+    scenes = [rng.standard_normal((n, 6, 30, 2)).astype(np.float32) for n in (3, 5)]
+    path = save_predictions(tmp_path, "LOC/vehicle_tracks_000", scenes, windows=[4, 7])
+    assert path == tmp_path / "LOC" / "vehicle_tracks_000.npz"
+    modes, offsets, windows = load_predictions(tmp_path, "LOC/vehicle_tracks_000")
+    assert modes.shape == (8, 6, 30, 2) and offsets.tolist() == [0, 3, 8] and windows.tolist() == [4, 7]
+    preds = Predictions(tmp_path, ["LOC/vehicle_tracks_000"])
+    np.testing.assert_array_equal(preds.scene("LOC/vehicle_tracks_000", 7), scenes[1])
+    batch = preds.batch([("LOC/vehicle_tracks_000", 7), ("LOC/vehicle_tracks_000", 4)], num_agents=6)
+    assert batch.shape == (2, 6, 6, 30, 2)
+    np.testing.assert_array_equal(batch[1, :3], scenes[0])
+    assert not batch[1, 3:].any()
+    with pytest.raises(FileNotFoundError):
+        Predictions(tmp_path, ["LOC/vehicle_tracks_001"])

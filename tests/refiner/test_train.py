@@ -1,0 +1,101 @@
+"""Training loop: resumable state, and torchrun DDP keeps replicas identical (gloo, 2 processes)."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from model.data.dataset import SceneDataset
+from model.refiner.config import RefinerConfig, TrainConfig
+from model.refiner.train import Dist, Trainer
+
+REPO = Path(__file__).resolve().parents[2]
+RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
+
+
+@pytest.fixture(scope="module")
+def cache_dir(data_root, tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("refiner_cache")
+    SceneDataset(path, [RECORDING], data_root=data_root)
+    return path
+
+
+def _cfg(cache_dir: Path, out: Path, **kw) -> TrainConfig:
+    return TrainConfig(
+        model=RefinerConfig(dropout=0.0),
+        cache_dir=str(cache_dir),
+        pred_dir=str(out / "none"),
+        out_dir=str(out),
+        epochs=2,
+        batch_size=4,
+        warmup_steps=2,
+        max_train_scenes=8,
+        max_val_scenes=8,
+        fallback_modes="physics",
+        **kw,
+    )
+
+
+def test_epoch_validate_checkpoint_and_resume(cache_dir, tmp_path):
+    ds = SceneDataset(cache_dir, [RECORDING])
+    cfg = _cfg(cache_dir, tmp_path)
+    trainer = Trainer(cfg, Dist(), ds, ds)
+    stats = trainer.train_epoch()
+    trainer.epoch += 1
+    trainer.batch_in_epoch = 0
+    val = trainer.validate()
+    trainer.save()
+    assert stats["scenes_per_s"] > 0 and trainer.step == 2
+    assert val["scenes"] == 8 and 0 < val["minJointFDE"] < 50 and "input_minJointFDE" in val
+    resumed = Trainer(cfg, Dist(), ds, ds)
+    assert resumed.resume()
+    assert (resumed.epoch, resumed.step) == (1, 2)
+    for a, b in zip(trainer.net.parameters(), resumed.net.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    assert resumed.sched.get_last_lr() == trainer.sched.get_last_lr()
+    best = resumed.fit()
+    assert (
+        best["epoch"] == 2 and (tmp_path / "best.pt").exists() and (tmp_path / "best_metrics.json").exists()
+    )
+    assert (tmp_path / "log.jsonl").read_text().count('"kind": "epoch"') == 1
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_torchrun_ddp_replicas_stay_identical(cache_dir, tmp_path):
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--nproc_per_node",
+        "2",
+        "--nnodes",
+        "1",
+        "--master_addr",
+        "127.0.0.1",
+        "--master_port",
+        str(_free_port()),
+        str(REPO / "tests" / "refiner" / "ddp_worker.py"),
+        str(cache_dir),
+        RECORDING,
+        str(tmp_path),
+    ]
+    env = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1", "GLOO_SOCKET_IFNAME": "lo"}
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    r0, r1 = (torch.load(tmp_path / f"rank{r}.pt") for r in (0, 1))
+    assert r0["steps"] == r1["steps"] == 2  # 8 scenes, batches of 2, sharded over 2 ranks
+    for a, b in zip(r0["final"], r1["final"], strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    moved = sum(float((a - b).abs().sum()) for a, b in zip(r0["final"], r0["initial"], strict=True))
+    assert moved > 0

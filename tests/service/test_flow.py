@@ -1,0 +1,194 @@
+"""Overload, deadlines, cancellation, health transitions, metrics and a bounded concurrent load."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+import urllib.request
+from concurrent.futures import ThreadPoolExecutor
+
+import grpc
+import pytest
+from grpc_health.v1 import health_pb2, health_pb2_grpc
+from svc_helpers import metric, synthetic_scene
+
+from service._proto import refiner_pb2 as pb
+
+SERVING = health_pb2.HealthCheckResponse.SERVING
+NOT_SERVING = health_pb2.HealthCheckResponse.NOT_SERVING
+REQ = pb.RefineRequest(scenes=[synthetic_scene("q", agents=3)])
+
+
+def _ran(model: str = "refiner") -> float:
+    return metric("srefiner_batch_scenes_count", model=model)
+
+
+def _wait(cond, timeout: float = 5.0) -> None:  # noqa: ANN001
+    end = time.monotonic() + timeout
+    while not cond():
+        assert time.monotonic() < end, "condition not reached"
+        time.sleep(0.01)
+
+
+def test_full_queue_is_resource_exhausted_at_once(make_server):
+    srv = make_server(max_queue=2)
+    srv.slow_down("refiner", 0.4)
+    before = metric("srefiner_rejections_total", reason="queue_full")
+    running = srv.stub.Refine.future(REQ, timeout=10)
+    _wait(lambda: metric("srefiner_queue_depth") == 0 and metric("srefiner_inflight_requests") >= 1)
+    time.sleep(0.05)  # the first batch is on the executor now
+    queued = [srv.stub.Refine.future(REQ, timeout=10) for _ in range(2)]
+    _wait(lambda: metric("srefiner_queue_depth") == 2)
+    t0 = time.monotonic()
+    with pytest.raises(grpc.RpcError) as e:
+        srv.stub.Refine(REQ, timeout=10)
+    assert e.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED
+    assert time.monotonic() - t0 < 0.2
+    assert metric("srefiner_rejections_total", reason="queue_full") == before + 1
+    assert all(f.result().results[0].status.code == 0 for f in [running, *queued])
+
+
+def test_deadline_expired_in_queue_is_dropped_not_run(make_server):
+    srv = make_server()
+    srv.slow_down("refiner", 0.4)
+    before_deadline, before_ran = metric("srefiner_rejections_total", reason="deadline"), _ran()
+    first = srv.stub.Refine.future(REQ, timeout=10)
+    time.sleep(0.05)
+    with pytest.raises(grpc.RpcError) as e:
+        srv.stub.Refine(REQ, timeout=0.15)
+    assert e.value.code() == grpc.StatusCode.DEADLINE_EXCEEDED
+    first.result()
+    _wait(lambda: metric("srefiner_rejections_total", reason="deadline") == before_deadline + 1)
+    time.sleep(0.1)
+    assert _ran() == before_ran + 1  # only the first request's batch ran
+    assert metric("srefiner_requests_total", method="Refine", code="DEADLINE_EXCEEDED") >= 1
+
+
+def test_deadline_that_cannot_be_met_is_refused_up_front(make_server):
+    srv = make_server()
+    srv.slow_down("refiner", 0.3)
+    srv.stub.Refine(REQ, timeout=10)  # teaches the batcher that a batch takes ~0.3 s
+    before = metric("srefiner_rejections_total", reason="deadline")
+    t0 = time.monotonic()
+    with pytest.raises(grpc.RpcError) as e:
+        srv.stub.Refine(REQ, timeout=0.2)
+    assert e.value.code() == grpc.StatusCode.DEADLINE_EXCEEDED
+    assert "estimated" in e.value.details()  # the server refused it, the client deadline did not fire
+    assert time.monotonic() - t0 < 0.15
+    assert metric("srefiner_rejections_total", reason="deadline") == before + 1
+
+
+def test_cancelled_call_is_dropped(make_server):
+    srv = make_server()
+    srv.slow_down("refiner", 0.4)
+    before_c, before_ran = metric("srefiner_rejections_total", reason="cancelled"), _ran()
+    first = srv.stub.Refine.future(REQ, timeout=10)
+    time.sleep(0.05)
+    second = srv.stub.Refine.future(REQ, timeout=10)
+    _wait(lambda: metric("srefiner_queue_depth") == 1)
+    assert second.cancel()
+    first.result()
+    _wait(lambda: metric("srefiner_rejections_total", reason="cancelled") == before_c + 1)
+    time.sleep(0.5)
+    assert _ran() == before_ran + 1
+    assert metric("srefiner_requests_total", method="Refine", code="CANCELLED") >= 1
+
+
+def _health(channel, service: str) -> int:
+    return (
+        health_pb2_grpc.HealthStub(channel)
+        .Check(health_pb2.HealthCheckRequest(service=service), timeout=5)
+        .status
+    )
+
+
+def test_health_not_serving_until_warm_then_not_serving_on_drain(make_server, monkeypatch):
+    from service import engine
+
+    load = engine.Engine.load
+
+    def slow_load(*args):  # noqa: ANN002
+        time.sleep(0.5)
+        return load(*args)
+
+    monkeypatch.setattr(engine.Engine, "load", staticmethod(slow_load))
+    srv = make_server(ready=False, drain_delay_s=0.6)
+    ch = srv.channel
+    assert _health(ch, "") == NOT_SERVING
+    assert _health(ch, "srefiner.v1.RefinerService") == NOT_SERVING
+    assert _health(ch, "liveness") == SERVING
+    assert metric("srefiner_ready") == 0
+    with pytest.raises(grpc.RpcError) as e:
+        srv.stub.Refine(REQ, timeout=5)
+    assert e.value.code() == grpc.StatusCode.UNAVAILABLE
+    srv.wait_ready()
+    assert _health(ch, "") == SERVING and _health(ch, "srefiner.v1.RefinerService") == SERVING
+    assert metric("srefiner_ready") == 1
+    fut = asyncio.run_coroutine_threadsafe(srv.server.stop(), srv.loop)
+    _wait(lambda: metric("srefiner_ready") == 0)
+    assert _health(ch, "") == NOT_SERVING
+    assert _health(ch, "liveness") == SERVING  # live while draining
+    assert srv.stub.Refine(REQ, timeout=5).results[0].status.code == 0  # still admitted during drain delay
+    fut.result(10)
+
+
+def test_metrics_increase_and_are_exported(server):
+    labels = {"method": "Refine"}
+    before = {
+        "ok": metric("srefiner_requests_total", code="OK", **labels),
+        "req": metric("srefiner_request_latency_seconds_count", **labels),
+        "scene": metric("srefiner_scene_latency_seconds_count", agents="1-8", **labels),
+        "scene17": metric("srefiner_scene_latency_seconds_count", agents="17-32", **labels),
+        "inf": metric("srefiner_inference_seconds_count", model="refiner"),
+        "queue": metric("srefiner_queue_time_seconds_count", model="refiner"),
+    }
+    req = pb.RefineRequest(scenes=[synthetic_scene("a", agents=5), synthetic_scene("b", agents=20)])
+    server.stub.Refine(req, timeout=10)
+    assert metric("srefiner_requests_total", code="OK", **labels) == before["ok"] + 1
+    assert metric("srefiner_request_latency_seconds_count", **labels) == before["req"] + 1
+    assert metric("srefiner_scene_latency_seconds_count", agents="1-8", **labels) == before["scene"] + 1
+    assert metric("srefiner_scene_latency_seconds_count", agents="17-32", **labels) == before["scene17"] + 1
+    assert metric("srefiner_inference_seconds_count", model="refiner") >= before["inf"] + 1
+    assert metric("srefiner_queue_time_seconds_count", model="refiner") == before["queue"] + 1
+    text = (
+        urllib.request.urlopen(f"http://127.0.0.1:{server.server.metrics_port}/metrics", timeout=5)
+        .read()
+        .decode()
+    )
+    for name in (
+        "srefiner_scene_latency_seconds_bucket",
+        "srefiner_request_latency_seconds",
+        "srefiner_queue_time_seconds",
+        "srefiner_inference_seconds",
+        "srefiner_batch_scenes",
+        "srefiner_batch_agents",
+        "srefiner_queue_depth",
+        "srefiner_inflight_requests",
+        "srefiner_requests_total",
+        "srefiner_rejections_total",
+        "srefiner_nonfinite_outputs_total",
+        "srefiner_ready",
+        "srefiner_model_info",
+    ):
+        assert name in text, name
+    assert 'srefiner_model_info{inter_op_threads="1",intra_op_threads="1",model="refiner"' in text
+
+
+def test_model_info(server):
+    info = server.stub.GetModelInfo(pb.GetModelInfoRequest(), timeout=5)
+    assert (info.history_steps, info.future_steps, info.num_modes) == (10, 30, 6)
+    assert info.max_agents == 128 and info.refiner.version == "test-0" and len(info.baseline.sha256) == 64
+
+
+def test_bounded_concurrent_load_batches_requests(server):
+    before_batches = _ran()
+    reqs = [
+        pb.RefineRequest(scenes=[synthetic_scene(f"c{i}", agents=2 + i % 30, seed=i)]) for i in range(160)
+    ]
+    t0 = time.monotonic()
+    with ThreadPoolExecutor(8) as pool:
+        results = list(pool.map(lambda r: server.stub.Refine(r, timeout=10), reqs))
+    assert time.monotonic() - t0 < 30
+    assert all(r.results[0].status.code == 0 for r in results)
+    assert [len(r.results[0].agents) for r in results] == [2 + i % 30 for i in range(160)]
+    assert _ran() - before_batches < 160  # micro-batching merged concurrent requests

@@ -1,0 +1,79 @@
+"""SIGTERM on a subprocess server: readiness flips, every admitted request is answered, clean exit."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import grpc
+from grpc_health.v1 import health_pb2, health_pb2_grpc
+from svc_helpers import synthetic_scene
+
+from service._proto import refiner_pb2 as pb
+from service._proto import refiner_pb2_grpc as pb_grpc
+from service.client import channel_options
+
+
+def _start(model_dir) -> tuple[subprocess.Popen, int]:  # noqa: ANN001
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "SREFINER_DRAIN_DELAY_S": "1.0"}
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "service",
+            "--port",
+            "0",
+            "--metrics-port",
+            "-1",
+            "--model-dir",
+            str(model_dir),
+            "--grace-s",
+            "10",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
+    deadline = time.monotonic() + 30
+    port = None
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if m := re.search(r"listening on 127\.0\.0\.1:(\d+)", line):
+            port = int(m.group(1))
+        if "ready" in line and port:
+            return proc, port
+        if not line and proc.poll() is not None:
+            break
+    proc.kill()
+    raise AssertionError("server did not become ready")
+
+
+def test_sigterm_drains_admitted_requests(model_dir):
+    proc, port = _start(model_dir)
+    try:
+        ch = grpc.insecure_channel(f"127.0.0.1:{port}", channel_options())
+        stub = pb_grpc.RefinerServiceStub(ch)
+        health = health_pb2_grpc.HealthStub(ch)
+        req = pb.RefineRequest(scenes=[synthetic_scene(f"s{i}", agents=32, seed=i) for i in range(4)])
+        futures = [stub.Refine.future(req, timeout=20) for _ in range(40)]
+        time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        time.sleep(0.1)
+        status = health.Check(health_pb2.HealthCheckRequest(service=""), timeout=5).status
+        assert status == health_pb2.HealthCheckResponse.NOT_SERVING
+        # every request reached the server before readiness-first draining ended, so all are answered
+        answers = [f.result() for f in futures]
+        assert all(r.results[i].status.code == 0 for r in answers for i in range(4))
+        assert proc.wait(timeout=15) == 0
+        out = proc.stdout.read()
+        assert "stopped" in out
+        ch.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

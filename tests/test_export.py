@@ -1,0 +1,66 @@
+"""export_onnx: checker-valid ONNX with contract names, dynamic axes, sidecar sha256, torch parity."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import onnx
+import pytest
+
+from model import io_spec
+from model.export import example_inputs, export_onnx, parity_max_abs_err, sha256_file
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("fixture_models", ROOT / "tests/service/fixture_models.py")
+fixture_models = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(fixture_models)
+
+CASES = [
+    (io_spec.REFINER_CONTRACT, fixture_models.TinyRefiner),
+    (io_spec.BASELINE_CONTRACT, fixture_models.TinyBaseline),
+]
+
+
+@pytest.mark.parametrize(("contract", "cls"), CASES, ids=["refiner", "baseline"])
+def test_export_parity_sidecar_and_dynamic_axes(tmp_path, contract, cls):
+    module = cls()
+    path = tmp_path / f"{contract.name}.onnx"
+    side = export_onnx(
+        module, contract, example_inputs(contract), path, {"version": "1.2", "training_data": "x"}
+    )
+    model = onnx.load(str(path))
+    assert model.opset_import[0].version == 17
+    assert [i.name for i in model.graph.input] == [t.name for t in contract.inputs]
+    assert [o.name for o in model.graph.output] == [t.name for t in contract.outputs]
+    on_disk = json.loads(path.with_suffix(".json").read_text())
+    assert on_disk == side and side["sha256"] == sha256_file(path) and side["version"] == "1.2"
+    assert (side["num_modes"], side["fut_steps"], side["training_data"]) == (6, 30, "x")
+    for b, a, lanes in ((1, 1, 1), (3, 17, 40)):  # sizes other than the export example
+        err = parity_max_abs_err(module, contract, path, example_inputs(contract, b, a, lanes, seed=b))
+        assert err < 1e-4
+
+
+def test_parity_detects_a_different_module(tmp_path):
+    c = io_spec.REFINER_CONTRACT
+    path = tmp_path / "refiner.onnx"
+    export_onnx(fixture_models.TinyRefiner(), c, example_inputs(c), path, {})
+    other = fixture_models.TinyRefiner()
+    with __import__("torch").no_grad():
+        other.mlp[2].bias += 1.0
+    assert parity_max_abs_err(other, c, path, example_inputs(c)) > 0.05
+    assert np.isfinite(parity_max_abs_err(fixture_models.TinyRefiner(), c, path, example_inputs(c)))
+
+
+def test_export_refuses_a_module_that_ignores_inputs(tmp_path):
+    import torch
+
+    class IgnoresLanes(torch.nn.Module):
+        def forward(self, modes, pose, agent_mask, lanes, lane_attr, lane_mask):  # noqa: ANN001
+            return modes + pose.sum() * 0.0
+
+    c = io_spec.REFINER_CONTRACT
+    with pytest.raises(ValueError, match="unused inputs"):
+        export_onnx(IgnoresLanes(), c, example_inputs(c), tmp_path / "refiner.onnx", {})
