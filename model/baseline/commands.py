@@ -32,7 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def train_main(args: argparse.Namespace) -> int:
-    from model.baseline.train import TrainConfig, Trainer, batch_indices, validate
+    from model.baseline.train import TrainConfig, Trainer, validate
+    from model.batching import batch_indices
     from model.data.dataset import SceneDataset, iter_batches
     from model.data.split import train_recordings, val_recordings
 

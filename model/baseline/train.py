@@ -145,17 +145,3 @@ class Trainer:
                 self.log({"step": self.step, "scenes_per_s": scenes_rate})
         self.train_seconds += time.time() - t0
         return scenes / max(1e-9, time.time() - t0)
-
-
-def batch_indices(agent_counts: np.ndarray, batch_size: int, seed: int) -> list[np.ndarray]:
-    """Scene indices per batch: similar agent counts together (less padding), batches in seeded random order."""
-    rng = np.random.default_rng(seed)
-    order = rng.permutation(len(agent_counts))
-    counts = np.asarray(agent_counts)[order]
-    chunk = batch_size * 64
-    groups = [
-        order[i : i + chunk][np.argsort(counts[i : i + chunk], kind="stable")] for i in range(0, len(order), chunk)
-    ]
-    batches = [g[i : i + batch_size] for g in groups for i in range(0, len(g), batch_size)]
-    rng.shuffle(batches)
-    return batches

@@ -123,20 +123,12 @@ class SRefiner(nn.Module):
     ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Keys and masks: tt_edge (B, K, A, A, D), tt_mask (B, K, A, A), tl_kv (B, A, K, M, D), tl_mask."""
         cfg = self.cfg
-        tt = topo.traj_traj(y_scene, origin, rot, cfg.dt)
-        valid = agent_mask[:, None, :, None] & agent_mask[:, None, None, :]  # (B, 1, A, A)
-        if cfg.topology == "braid":
-            tt_mask = valid & topo.braid_mask(y_scene, cfg.braid_eps)
-        else:
-            tt_mask = valid & (tt.dist <= cfg.tt_radius)
+        with torch.set_grad_enabled(torch.is_grad_enabled() and not cfg.detach_topology):
+            tt, tt_mask, tl, attr = self._geometry(y_scene, origin, rot, lanes, lane_attr, lane_mask, agent_mask)
         if pose_edge is None:
             tt_edge = self.tt_phi(tt.feat)
         else:
             tt_edge = self.tt_phi(pose_edge).unsqueeze(1)  # (B, 1, A, A, D), same for every mode
-        tl = topo.traj_lane(
-            y_scene, origin, rot, lanes, lane_mask, cfg.lane_topk, cfg.preselect_stride, cfg.dt
-        )
-        attr = topo.gather_lanes(lane_attr, tl.idx)
         lane = self.lane_enc(torch.cat([tl.lanes_local.flatten(-2), attr], -1))  # L_k^(i), (B, A, K, M, D)
         if self.tl_lambda is not None:
             lane = lane + self.tl_lambda(tl.feat)
@@ -144,6 +136,29 @@ class SRefiner(nn.Module):
             topo.gather_lanes(lane_mask, tl.idx) & (tl.dist <= cfg.tl_radius) & agent_mask[:, :, None, None]
         )
         return tt_edge, tt_mask, self.tl_phi(lane), tl_mask
+
+    def _geometry(
+        self,
+        y_scene: Tensor,
+        origin: Tensor,
+        rot: Tensor,
+        lanes: Tensor,
+        lane_attr: Tensor,
+        lane_mask: Tensor,
+        agent_mask: Tensor,
+    ) -> tuple[topo.TrajTrajTopology, Tensor, topo.TrajLaneTopology, Tensor]:
+        """Parameter-free topology: T-T features and mask, T-L features of the gathered lanes, their attributes."""
+        cfg = self.cfg
+        tt = topo.traj_traj(y_scene, origin, rot, cfg.dt)
+        valid = agent_mask[:, None, :, None] & agent_mask[:, None, None, :]  # (B, 1, A, A)
+        if cfg.topology == "braid":
+            tt_mask = valid & topo.braid_mask(y_scene, cfg.braid_eps)
+        else:
+            tt_mask = valid & (tt.dist <= cfg.tt_radius)
+        tl = topo.traj_lane(
+            y_scene, origin, rot, lanes, lane_mask, cfg.lane_topk, cfg.preselect_stride, cfg.dt
+        )
+        return tt, tt_mask, tl, topo.gather_lanes(lane_attr, tl.idx)
 
     @staticmethod
     def _attend(

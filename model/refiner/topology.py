@@ -114,14 +114,19 @@ def preselect_lanes(traj: Tensor, lanes: Tensor, lane_mask: Tensor, k: int, stri
     """
     steps, points = traj.shape[-2], lanes.shape[-2]
     t_idx = torch.tensor(sorted({*range(0, steps, stride), steps - 1}), device=traj.device)
-    p_idx = torch.tensor(sorted({*range(0, points, 3), points - 1}), device=traj.device)
+    p_idx = torch.tensor(sorted({0, points // 2, points - 1}), device=traj.device)
     w = traj.index_select(-2, t_idx).flatten(1, 3)  # (B, A*K*Ts, 2)
     p = lanes.index_select(-2, p_idx)  # (B, L, Ps, 2)
     pf = p.flatten(1, 2)  # (B, L*Ps, 2)
-    d2 = (w * w).sum(-1, keepdim=True) + (pf * pf).sum(-1).unsqueeze(1) - 2.0 * w @ pf.transpose(1, 2)
+    diff = w.unsqueeze(2) - pf.unsqueeze(1)  # (B, A*K*Ts, L*Ps, 2): exact, so ties resolve identically
+    d2 = (diff * diff).sum(-1)
     d2 = d2.unflatten(2, (-1, p.shape[2])).amin(-1)  # (B, A*K*Ts, L); -1 keeps A, L dynamic in ONNX
     d2 = d2.unflatten(1, (-1, traj.shape[2], t_idx.shape[0])).amin(3)  # (B, A, K, L)
     d2 = d2.masked_fill(~lane_mask[:, None, None, :], 1e12)
+    # Successive lanes share end points, so exact ties are common: break them by lane index, the same way
+    # for any padding (top-k alone resolves ties differently for different L).
+    rank = torch.ones_like(lane_mask, dtype=d2.dtype).cumsum(-1)  # (B, L): 1..L, traced with dynamic L
+    d2 = d2 + 1e-6 * rank[:, None, None, :]
     return torch.topk(d2, k, dim=-1, largest=False, sorted=True).indices
 
 
@@ -175,15 +180,19 @@ def traj_lane(
     """
     idx = preselect_lanes(traj, lanes, lane_mask, k, stride)
     sel = gather_lanes(lanes, idx)  # (B, A, K, M, P, 2)
-    wp = traj.unsqueeze(3).expand(-1, -1, -1, idx.shape[-1], -1, -1)  # (B, A, K, M, T, 2)
-    dist, closest = point_to_polyline(wp, sel)  # (B, A, K, M, T, S)
-    steps, segs = dist.shape[-2], dist.shape[-1]
-    onehot_ts = _onehot(torch.argmin(dist.flatten(-2), -1), steps * segs)  # t-major: first t wins ties
-    d = (dist.flatten(-2) * onehot_ts).sum(-1)
-    lane_pt = (closest.flatten(-3, -2) * onehot_ts.unsqueeze(-1)).sum(-2)  # (B, A, K, M, 2)
-    onehot_t = onehot_ts.unflatten(-1, (steps, segs)).sum(-1)  # (B, A, K, M, T)
-    v, a = velocity_acceleration(traj, origin[:, :, None], dt)  # (B, A, K, T, 2)
+    steps, points = traj.shape[-2], sel.shape[-2]
+    # t_ik from waypoint-to-lane-point distances (no (T, segment) expansion), then the exact
+    # point-to-polyline distance for that waypoint only.
+    diff = traj[:, :, :, None, :, None] - sel.unsqueeze(-3)  # (B, A, K, M, T, P, 2), exact (no cancellation)
+    d2 = (diff * diff).sum(-1)
+    t_star = torch.div(torch.argmin(d2.flatten(-2), -1), points, rounding_mode="floor")  # (B, A, K, M)
+    onehot_t = _onehot(t_star, steps)  # (B, A, K, M, T)
     way_pt = torch.einsum("bakmt,baktc->bakmc", onehot_t, traj)
+    dist, closest = point_to_polyline(way_pt.unsqueeze(-2), sel)  # (B, A, K, M, 1, S)
+    onehot_s = _onehot(torch.argmin(dist[..., 0, :], -1), dist.shape[-1])  # first segment wins ties
+    d = (dist[..., 0, :] * onehot_s).sum(-1)
+    lane_pt = (closest[..., 0, :, :] * onehot_s.unsqueeze(-1)).sum(-2)  # (B, A, K, M, 2)
+    v, a = velocity_acceleration(traj, origin[:, :, None], dt)  # (B, A, K, T, 2)
     v_t = torch.einsum("bakmt,baktc->bakmc", onehot_t, v)
     a_t = torch.einsum("bakmt,baktc->bakmc", onehot_t, a)
     rot_i = rot[:, :, None, None]  # (B, A, 1, 1, 2, 2)

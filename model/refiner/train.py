@@ -26,6 +26,7 @@ from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
 from model import metrics
+from model.batching import batch_indices, subset_indices
 from model.data import split
 from model.data.dataset import SceneDataset
 from model.data.interaction import default_data_root
@@ -79,10 +80,18 @@ class ModeSource:
         return gt_noise_modes(batch, self.cfg.model.modes, 1.0, self.rng)
 
 
-def shard_batches(n: int, batch_size: int, shuffle: bool, seed: int, d: Dist) -> list[np.ndarray]:
-    """Scene indices per batch of this rank; every rank gets the same number of batches."""
-    order = np.random.default_rng(seed).permutation(n) if shuffle else np.arange(n)
-    batches = [order[i : i + batch_size] for i in range(0, n, batch_size)]
+def shard_batches(
+    scenes: np.ndarray, counts: np.ndarray | None, batch_size: int, seed: int, d: Dist
+) -> list[np.ndarray]:
+    """Scene indices per batch of this rank; every rank gets the same number of batches.
+
+    With `counts` (agents per scene) the batches group similar agent counts in a seeded random order
+    (training); without, they follow `scenes` in order (validation).
+    """
+    if counts is None:
+        batches = [scenes[i : i + batch_size] for i in range(0, len(scenes), batch_size)]
+    else:
+        batches = [scenes[b] for b in batch_indices(counts[scenes], batch_size, seed)]
     per_rank = len(batches) // d.world if d.world > 1 else len(batches)
     return batches[d.rank :: d.world][:per_rank]
 
@@ -120,12 +129,13 @@ class Trainer:
         self.cfg, self.d = cfg, d
         self.out = Path(cfg.out_dir)
         self.train_ds, self.val_ds = train_ds, val_ds
-        self.n_train = _limit(len(train_ds), cfg.max_train_scenes)
+        self.train_scenes = subset_indices(len(train_ds), cfg.max_train_scenes, cfg.seed)
+        self.agent_counts = train_ds.num_agents()
         self.modes = ModeSource(cfg, train_ds.recordings + (val_ds.recordings if val_ds else []))
         torch.manual_seed(cfg.seed)
         self.net = SRefiner(cfg.model).to(d.device)
         self.model: nn.Module = DistributedDataParallel(self.net) if d.world > 1 else self.net
-        self.steps_per_epoch = len(shard_batches(self.n_train, cfg.batch_size, False, 0, d))
+        self.steps_per_epoch = len(shard_batches(self.train_scenes, None, cfg.batch_size, 0, d))
         self.opt, self.sched = make_optimizer(self.net, cfg, cfg.epochs * self.steps_per_epoch)
         self.epoch, self.step, self.batch_in_epoch, self.best_fde = 0, 0, 0, math.inf
 
@@ -185,9 +195,9 @@ class Trainer:
     def train_epoch(self) -> dict[str, float]:
         cfg = self.cfg
         self.model.train()
-        idx = shard_batches(self.n_train, cfg.batch_size, True, cfg.seed + self.epoch, self.d)[
-            self.batch_in_epoch :
-        ]
+        seed = cfg.seed + self.epoch
+        idx = shard_batches(self.train_scenes, self.agent_counts, cfg.batch_size, seed, self.d)
+        idx = idx[self.batch_in_epoch :]
         bar = tqdm(total=len(idx), desc=f"epoch {self.epoch}", disable=not self.d.main, leave=False)
         t0, scenes, total = time.perf_counter(), 0, 0.0
         for batch, modes in self.batches(self.train_ds, idx):
@@ -237,8 +247,8 @@ class Trainer:
         if self.val_ds is None or not self.d.main:
             return {}
         self.net.eval()
-        n = _limit(len(self.val_ds), self.cfg.max_val_scenes)
-        idx = shard_batches(n, self.cfg.batch_size, False, 0, Dist())
+        scenes = subset_indices(len(self.val_ds), self.cfg.max_val_scenes, 0)
+        idx = shard_batches(scenes, None, self.cfg.batch_size, 0, Dist())
         refined, baseline = metrics.Accumulator(), metrics.Accumulator()
         for batch, modes in self.batches(self.val_ds, idx):
             x = to_device(batch, modes, self.d.device)
@@ -275,10 +285,6 @@ class Trainer:
         )
         (self.out / "best_metrics.json").write_text(json.dumps(best, indent=2))
         (self.out / "config.json").write_text(json.dumps(config_to_dict(self.cfg), indent=2))
-
-
-def _limit(n: int, cap: int) -> int:
-    return min(n, cap) if cap > 0 else n
 
 
 def load_datasets(cfg: TrainConfig, data_root: Path | None) -> tuple[SceneDataset, SceneDataset]:

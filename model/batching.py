@@ -1,0 +1,27 @@
+"""Training batch plans shared by both trainers: seeded subsets and agent-count buckets."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def subset_indices(n: int, cap: int, seed: int) -> np.ndarray:
+    """All n scene indices, or a seeded random `cap` of them (sorted) when 0 < cap < n."""
+    if cap <= 0 or cap >= n:
+        return np.arange(n)
+    return np.sort(np.random.default_rng(seed).permutation(n)[:cap])
+
+
+def batch_indices(agent_counts: np.ndarray, batch_size: int, seed: int) -> list[np.ndarray]:
+    """Positions into `agent_counts` per batch: scenes of similar agent counts together (attention cost grows
+    with the padded agent count), batches in a seeded random order."""
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(len(agent_counts))
+    counts = np.asarray(agent_counts)[order]
+    chunk = batch_size * 64
+    groups = [
+        order[i : i + chunk][np.argsort(counts[i : i + chunk], kind="stable")] for i in range(0, len(order), chunk)
+    ]
+    batches = [g[i : i + batch_size] for g in groups for i in range(0, len(g), batch_size)]
+    rng.shuffle(batches)
+    return batches
