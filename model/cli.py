@@ -18,6 +18,7 @@ COMMANDS: dict[str, str] = {
     "physics": "model.physics",
     "train-refiner": "model.refiner.commands",
     "ablations": "model.refiner.commands",
+    "refiner-report": "model.refiner.report",
     "evaluate": "model.evaluate",
     "plot": "model.plot",
     "export": "model.export",

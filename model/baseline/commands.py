@@ -59,6 +59,10 @@ def train_main(args: argparse.Namespace) -> int:
             trainer.best_fde = metrics["minJointFDE"]
             trainer.save("best", {"val_metrics": metrics, "val_recordings": list(val_recordings(args.data_root))})
         trainer.save("last")
+    from model.baseline.network import slim_checkpoint
+
+    slim_checkpoint(args.out / "best.pt", args.out / "baseline.pt")
+    print(f"best val minJointFDE {trainer.best_fde:.3f}; shippable checkpoint {args.out / 'baseline.pt'}")
     return 0
 
 

@@ -156,6 +156,15 @@ class BaselineForecaster(nn.Module):
         return modes, self.score(pooled).squeeze(-1)
 
 
+TRAINING_STATE = ("state_dict", "optimizer", "scheduler", "rng")
+
+
+def slim_checkpoint(src: str | Path, dst: str | Path) -> None:
+    """Copy a training checkpoint without optimiser, scheduler and RNG state (what the project ships)."""
+    ckpt = torch.load(src, map_location="cpu", weights_only=False)
+    torch.save({k: v for k, v in ckpt.items() if k not in TRAINING_STATE[1:]}, dst)
+
+
 def save_checkpoint(path: Path, model: BaselineForecaster, extra: dict) -> None:
     torch.save({"config": asdict(model.cfg), "state_dict": model.state_dict(), **extra}, path)
 
@@ -166,5 +175,5 @@ def build_from_checkpoint(path: str | Path) -> tuple[BaselineForecaster, dict]:
     model = BaselineForecaster(BaselineConfig(**ckpt["config"]))
     model.load_state_dict(ckpt["state_dict"])
     model.eval()
-    meta = {k: v for k, v in ckpt.items() if k not in ("state_dict", "optimizer", "scheduler")}
+    meta = {k: v for k, v in ckpt.items() if k not in TRAINING_STATE}
     return model, meta

@@ -5,9 +5,11 @@ from __future__ import annotations
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
+import urllib.request
 
 import grpc
 from grpc_health.v1 import health_pb2, health_pb2_grpc
@@ -18,7 +20,21 @@ from service._proto import refiner_pb2_grpc as pb_grpc
 from service.client import channel_options
 
 
-def _start(model_dir) -> tuple[subprocess.Popen, int]:  # noqa: ANN001
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _admitted(metrics_port: int) -> float:
+    """Refine requests the server has admitted so far: in flight + answered OK."""
+    text = urllib.request.urlopen(f"http://127.0.0.1:{metrics_port}/metrics", timeout=5).read().decode()
+    inflight = re.search(r"^srefiner_inflight_requests (\S+)$", text, re.M)
+    ok = re.search(r'^srefiner_requests_total\{code="OK",method="Refine"\} (\S+)$', text, re.M)
+    return (float(inflight.group(1)) if inflight else 0.0) + (float(ok.group(1)) if ok else 0.0)
+
+
+def _start(model_dir, metrics_port: int) -> tuple[subprocess.Popen, int]:  # noqa: ANN001
     env = {**os.environ, "OMP_NUM_THREADS": "1", "SREFINER_DRAIN_DELAY_S": "1.0"}
     proc = subprocess.Popen(
         [
@@ -28,7 +44,7 @@ def _start(model_dir) -> tuple[subprocess.Popen, int]:  # noqa: ANN001
             "--port",
             "0",
             "--metrics-port",
-            "-1",
+            str(metrics_port),
             "--model-dir",
             str(model_dir),
             "--grace-s",
@@ -54,19 +70,23 @@ def _start(model_dir) -> tuple[subprocess.Popen, int]:  # noqa: ANN001
 
 
 def test_sigterm_drains_admitted_requests(model_dir):
-    proc, port = _start(model_dir)
+    metrics_port = _free_port()
+    proc, port = _start(model_dir, metrics_port)
     try:
         ch = grpc.insecure_channel(f"127.0.0.1:{port}", channel_options())
         stub = pb_grpc.RefinerServiceStub(ch)
         health = health_pb2_grpc.HealthStub(ch)
         req = pb.RefineRequest(scenes=[synthetic_scene(f"s{i}", agents=32, seed=i) for i in range(4)])
         futures = [stub.Refine.future(req, timeout=20) for _ in range(40)]
-        time.sleep(0.05)
+        deadline = time.monotonic() + 15
+        while _admitted(metrics_port) < len(futures) and time.monotonic() < deadline:
+            time.sleep(0.005)  # SIGTERM only once every request is admitted (in flight or answered)
+        assert _admitted(metrics_port) == len(futures)
         proc.send_signal(signal.SIGTERM)
         time.sleep(0.1)
         status = health.Check(health_pb2.HealthCheckRequest(service=""), timeout=5).status
         assert status == health_pb2.HealthCheckResponse.NOT_SERVING
-        # every request reached the server before readiness-first draining ended, so all are answered
+        # every request was admitted before SIGTERM, so every one is answered
         answers = [f.result() for f in futures]
         assert all(r.results[i].status.code == 0 for r in answers for i in range(4))
         assert proc.wait(timeout=15) == 0

@@ -1,0 +1,123 @@
+"""`srefiner refiner-report`: the ablation table and the robustness check, from trained refiner runs.
+
+For every run directory (one per topology variant, each with best.pt) the refiner is applied in torch to the
+validation scenes with the cached baseline modes (or to another forecaster's modes, `--forecaster physics`)
+and scored with the same metric code as everything else: minJointADE/FDE, both minJointMR definitions, the
+relative FDE change, and two safety figures before/after refinement over the scored agents: colliding-pair
+rate within one predicted world (oriented boxes) and off-lane waypoint rate (farther than half the lane width
+from every centerline).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from model.cli_args import add_data_args
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("refiner-report", help="ablation / robustness table of trained refiner runs on val")
+    add_data_args(p)
+    p.add_argument("--runs", type=Path, nargs="+", required=True, help="run directories with best.pt")
+    p.add_argument("--pred-dir", type=Path, default=Path(".cache/predictions/baseline"))
+    p.add_argument("--forecaster", choices=("baseline", "physics"), default="baseline",
+                   help="input modes: cached baseline predictions or the physics reference")
+    p.add_argument("--max-val-scenes", type=int, default=0, help="0 = every validation scene")
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--out", type=Path, required=True, help="JSON report; a Markdown table is written beside it")
+    p.set_defaults(func=main)
+
+
+class Scores:
+    """Accumulated metrics and safety counts of one set of predictions."""
+
+    def __init__(self) -> None:
+        from model.metrics import Accumulator
+
+        self.acc = Accumulator()
+        self.coll = [0, 0]
+        self.off = [0, 0]
+
+    def update(self, pred: np.ndarray, batch) -> None:  # noqa: ANN001
+        from model.baseline.train import score_batch
+        from model.safety import collision_counts, offlane_counts
+
+        score_batch(self.acc, pred, batch)
+        scored = batch.scored & batch.agent_mask
+        c = collision_counts(pred, batch.size, scored, batch.pose[..., 2])
+        o = offlane_counts(pred, batch.lanes, batch.lane_attr, batch.lane_mask, scored)
+        self.coll = [self.coll[0] + c[0], self.coll[1] + c[1]]
+        self.off = [self.off[0] + o[0], self.off[1] + o[1]]
+
+    def result(self) -> dict[str, float]:
+        r = self.acc.result()
+        return {
+            **{k: r[k] for k in ("minJointADE", "minJointFDE", "minJointMR", "minJointMR_paper", "scenes")},
+            "collision_rate": self.coll[0] / max(1, self.coll[1]),
+            "offlane_rate": self.off[0] / max(1, self.off[1]),
+        }
+
+
+def main(args: argparse.Namespace) -> int:
+    import torch
+    from tqdm import tqdm
+
+    from model.batching import subset_indices
+    from model.data.dataset import SceneDataset
+    from model.data.scene import collate
+    from model.data.split import val_recordings
+    from model.physics import predict_physics
+    from model.refiner.data import Predictions
+    from model.refiner.network import build_from_checkpoint
+    from model.torch_batch import REFINER_INPUTS
+
+    torch.set_num_threads(args.threads)
+    start = time.time()
+    recs = val_recordings(args.data_root)
+    ds = SceneDataset(args.cache_dir, recs, data_root=args.data_root)
+    preds = Predictions(args.pred_dir, recs) if args.forecaster == "baseline" else None
+    models = {str(r): build_from_checkpoint(Path(r) / "best.pt")[0] for r in args.runs}
+    scenes = subset_indices(len(ds), args.max_val_scenes, 0)
+    inputs, refined = Scores(), {k: Scores() for k in models}
+    for i in tqdm(range(0, len(scenes), args.batch_size), desc="refiner-report", unit="batch"):
+        idx = scenes[i : i + args.batch_size]
+        batch = collate([ds[int(j)] for j in idx])
+        if preds is not None:
+            modes = preds.batch([ds.scene_id(int(j)) for j in idx], batch.pose.shape[1])
+        else:
+            modes = predict_physics(batch.hist_xy, batch.hist_mask, batch.pose).astype(np.float32)
+        inputs.update(modes, batch)
+        feeds = {**{k: torch.from_numpy(v) for k, v in batch.as_dict().items()}, "modes": torch.from_numpy(modes)}
+        with torch.no_grad():
+            for name, model in models.items():
+                refined[name].update(model(*(feeds[n] for n in REFINER_INPUTS)).numpy(), batch)
+    base = inputs.result()
+    rows = {"input": base}
+    for name, s in refined.items():
+        r = s.result()
+        r["fde_change"] = r["minJointFDE"] / base["minJointFDE"] - 1.0
+        rows[name] = r
+    report = {"forecaster": args.forecaster, "val_recordings": recs, "seconds": round(time.time() - start, 1),
+              "rows": rows}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=2) + "\n")
+    args.out.with_suffix(".md").write_text(markdown_table(rows))
+    print(markdown_table(rows))
+    return 0
+
+
+def markdown_table(rows: dict[str, dict[str, float]]) -> str:
+    head = ("| run | minJointADE | minJointFDE | minJointMR (INTERPRET) | minJointMR (paper) | FDE change "
+            "| collision rate | off-lane rate |\n|---|---|---|---|---|---|---|---|\n")
+    lines = []
+    for name, r in rows.items():
+        change = f"{100 * r['fde_change']:+.1f} %" if "fde_change" in r else "–"
+        lines.append(f"| {Path(name).name} | {r['minJointADE']:.3f} | {r['minJointFDE']:.3f} | {r['minJointMR']:.3f} "
+                     f"| {r['minJointMR_paper']:.3f} | {change} | {r['collision_rate']:.4f} | {r['offlane_rate']:.4f} |")
+    return head + "\n".join(lines) + "\n"
