@@ -20,6 +20,7 @@ import numpy as np
 from model import io_spec
 
 AGENT_COUNTS = (8, 16, 32, 64)
+LANE_COUNTS = (64, 128, 256, 512, 1024)
 SHIFT_M = 200.0
 
 
@@ -33,6 +34,19 @@ def resize_agents(feeds: dict[str, np.ndarray], n: int) -> dict[str, np.ndarray]
     shift = (np.arange(reps * a)[:n] // a).astype(np.float32) * SHIFT_M
     out["pose"][0, :, 0] += shift
     out["modes"][0, :, ..., 0] += shift[:, None, None]
+    return out
+
+
+def resize_lanes(feeds: dict[str, np.ndarray], n: int) -> dict[str, np.ndarray]:
+    """Refiner feeds (B=1) with exactly n lanes: cut, or tile with copies shifted SHIFT_M * 10 away (a bigger map
+    whose extra lanes are never near an agent: the cost should stay flat)."""
+    m = feeds["lanes"].shape[1]
+    reps = -(-n // m)
+    out = dict(feeds)
+    for k in ("lanes", "lane_attr", "lane_mask"):
+        out[k] = np.concatenate([feeds[k]] * reps, axis=1)[:, :n].copy()
+    shift = (np.arange(reps * m)[:n] // m).astype(np.float32) * SHIFT_M * 10
+    out["lanes"][0, :, :, 0] += shift[:, None]
     return out
 
 
@@ -101,6 +115,10 @@ def run(args: argparse.Namespace) -> int:
                 row["torch_eager"] = _timeit(lambda tf=tf: module(*tf), args.iters)
             row["speedup_p50"] = row["torch_eager"]["p50_ms"] / row["onnxruntime"]["p50_ms"]
         report["per_scene"][str(n)] = row
+    report["per_lane_count"] = {}
+    for n in LANE_COUNTS:  # 16 agents, growing map
+        f = resize_lanes(resize_agents(feeds[0], 16), n)
+        report["per_lane_count"][str(n)] = _timeit(lambda f=f: sess.run(None, {k: f[k] for k in names}), args.iters)
     report["batched"] = _batched(sess, names, feeds, args.batch, args.iters)
     text = json.dumps(report, indent=2)
     if args.report:

@@ -100,12 +100,13 @@ class Engine:
             OnnxModel(model_dir, io_spec.REFINER_CONTRACT, intra, inter),
         )
 
-    def warm_up(self, agent_counts: tuple[int, ...] = (8, 32, 128), scenes: tuple[int, ...] = (1, 8)) -> None:
-        """Run every model on zero-valued inputs of a few batch shapes (allocations, kernels)."""
-        for a in agent_counts:
-            for b in scenes:
-                for model in (self.baseline, self.refiner):
-                    model.run(zero_feeds(model.contract, b, a, 16))
+    def warm_up(
+        self, shapes: tuple[tuple[int, int], ...] = ((1, 8), (8, 8), (1, 32), (8, 32), (1, io_spec.MAX_AGENTS))
+    ) -> None:
+        """Run every model on zero-valued inputs of a few (scenes, agents) shapes (allocations, kernels)."""
+        for b, a in shapes:
+            for model in (self.baseline, self.refiner):
+                model.run(zero_feeds(model.contract, b, a, 16))
 
 
 def zero_feeds(contract: ModelContract, scenes: int, agents: int, lanes: int) -> dict[str, np.ndarray]:

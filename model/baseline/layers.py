@@ -5,12 +5,12 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from model.nn.embedding import MLP as SharedMLP
 
-class MLP(nn.Sequential):
-    """Linear -> LayerNorm -> ReLU -> Linear."""
 
-    def __init__(self, d_in: int, d_hidden: int, d_out: int) -> None:
-        super().__init__(nn.Linear(d_in, d_hidden), nn.LayerNorm(d_hidden), nn.ReLU(), nn.Linear(d_hidden, d_out))
+def MLP(d_in: int, d_hidden: int, d_out: int) -> nn.Sequential:  # noqa: N802 (reads like a layer)
+    """Linear -> LayerNorm -> ReLU -> Linear (the shared `model.nn.embedding.MLP`)."""
+    return SharedMLP((d_in, d_hidden, d_out))
 
 
 def rotation(theta: Tensor) -> tuple[Tensor, Tensor]:
