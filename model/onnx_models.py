@@ -31,7 +31,7 @@ class OnnxModel:
     def run(self, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         inputs = {t.name: np.ascontiguousarray(feeds[t.name], dtype=t.dtype) for t in self.contract.inputs}
         outs = self.session.run(None, inputs)
-        return {t.name: o for t, o in zip(self.contract.outputs, outs)}
+        return {t.name: o for t, o in zip(self.contract.outputs, outs, strict=True)}
 
 
 def baseline_modes(model: OnnxModel, batch: SceneBatch) -> np.ndarray:

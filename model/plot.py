@@ -62,7 +62,7 @@ def draw(ax, scene, baseline: np.ndarray, refined: np.ndarray | None) -> None:  
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
     handles, labels = ax.get_legend_handles_labels()
-    uniq = dict(zip(labels, handles))
+    uniq = dict(zip(labels, handles, strict=True))
     ax.legend(uniq.values(), uniq.keys(), loc="best", fontsize=7)
 
 

@@ -142,11 +142,11 @@ class BaselineForecaster(nn.Module):
         order = torch.cumsum(torch.ones_like(agent_mask, dtype=torch.int64), dim=1)  # (B, A): 1..A
         eye = order.unsqueeze(2) == order.unsqueeze(1)
         a_mask = (agent_mask.unsqueeze(1) & (rel_in[..., 4] < self.cfg.agent_radius)) | eye
-        for lane_blk, agent_blk in zip(self.enc_lane, self.enc_agent):
+        for lane_blk, agent_blk in zip(self.enc_lane, self.enc_agent, strict=True):
             x = lane_blk(x, l_pair, l_mask, self_attend=False)
             x = agent_blk(x, r_a2a, a_mask, self_attend=True)
         x = self.mode_in(x + self.mode_emb.view(1, K, 1, -1))  # (B, K, A, D): one world per mode
-        for lane_blk, agent_blk in zip(self.dec_lane, self.dec_agent):
+        for lane_blk, agent_blk in zip(self.dec_lane, self.dec_agent, strict=True):
             x = lane_blk(x, l_pair, l_mask, self_attend=False)
             x = agent_blk(x, r_a2a, a_mask, self_attend=True)
         local = self.head(x).view(B, K, A, io_spec.FUT_STEPS, 2).permute(0, 2, 1, 3, 4)

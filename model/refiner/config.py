@@ -73,6 +73,13 @@ class TrainConfig:
     max_val_scenes: int = 0
     fallback_modes: Literal["none", "physics", "gt_noise"] = "none"  # when a prediction file is missing
     num_threads: int = 1
+    # Input perturbation of the training modes (not of validation): with probability `augment_prob` per scene,
+    # every (agent, mode) trajectory is scaled in speed by N(1, augment_speed_std) and rotated about the agent's
+    # present position by N(0, augment_heading_std) rad. The baseline fits its own training scenes better than
+    # unseen ones (minJointFDE 0.82 vs 0.91 m here), so without this the refiner sees too-good inputs.
+    augment_prob: float = 0.0
+    augment_speed_std: float = 0.08
+    augment_heading_std: float = 0.05
 
 
 def _build(cls: type, values: dict[str, Any]) -> Any:

@@ -99,3 +99,26 @@ def gt_noise_modes(batch: SceneBatch, k: int, sigma: float, rng: np.random.Gener
     base = np.where(last[..., None] >= 0, held, batch.pose[:, :, None, :2])
     drift = rng.normal(0.0, sigma, size=(b, a, k, 1, 2)) * np.linspace(0.1, 1.0, steps)[:, None]
     return (base[:, :, None] + drift).astype(np.float32)
+
+
+def perturb_modes(
+    modes: np.ndarray, pose: np.ndarray, prob: float, speed_std: float, heading_std: float, rng: np.random.Generator
+) -> np.ndarray:
+    """Randomly stretched and rotated copies of the modes (training-input augmentation).
+
+    Args:
+        modes: (B, A, K, T, 2) scene frame; pose: (B, A, 3) present x, y, heading.
+        prob: per-scene probability of perturbing; speed_std / heading_std: std of the speed factor around 1 and
+            of the rotation (rad) about the agent's present position, drawn per (agent, mode).
+    Returns:
+        (B, A, K, T, 2) float32, the same frame.
+    """
+    b, a, k = modes.shape[:3]
+    on = rng.random(b) < prob
+    scale = 1.0 + speed_std * rng.standard_normal((b, a, k)) * on[:, None, None]
+    theta = heading_std * rng.standard_normal((b, a, k)) * on[:, None, None]
+    c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
+    rel = modes - pose[:, :, None, None, :2]
+    x, y = rel[..., 0], rel[..., 1]
+    out = np.stack([c * x - s * y, s * x + c * y], axis=-1) * scale[..., None, None]
+    return (out + pose[:, :, None, None, :2]).astype(np.float32)

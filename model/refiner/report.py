@@ -118,6 +118,8 @@ def markdown_table(rows: dict[str, dict[str, float]]) -> str:
     lines = []
     for name, r in rows.items():
         change = f"{100 * r['fde_change']:+.1f} %" if "fde_change" in r else "–"
-        lines.append(f"| {Path(name).name} | {r['minJointADE']:.3f} | {r['minJointFDE']:.3f} | {r['minJointMR']:.3f} "
-                     f"| {r['minJointMR_paper']:.3f} | {change} | {r['collision_rate']:.4f} | {r['offlane_rate']:.4f} |")
+        lines.append(
+            f"| {Path(name).name} | {r['minJointADE']:.3f} | {r['minJointFDE']:.3f} | {r['minJointMR']:.3f} "
+            f"| {r['minJointMR_paper']:.3f} | {change} | {r['collision_rate']:.4f} | {r['offlane_rate']:.4f} |"
+        )
     return head + "\n".join(lines) + "\n"

@@ -33,7 +33,7 @@ from model.data.interaction import default_data_root
 from model.data.scene import SceneBatch, collate
 from model.physics import predict_physics
 from model.refiner.config import TrainConfig, config_to_dict
-from model.refiner.data import Predictions, gt_noise_modes
+from model.refiner.data import Predictions, gt_noise_modes, perturb_modes
 from model.refiner.loss import refinement_loss
 from model.refiner.network import SRefiner
 
@@ -72,7 +72,15 @@ class ModeSource:
         self.preds = Predictions(cfg.pred_dir, recordings, missing_ok=cfg.fallback_modes != "none")
         self.rng = np.random.default_rng(cfg.seed)
 
-    def __call__(self, batch: SceneBatch, scene_ids: list[tuple[str, int]]) -> np.ndarray:
+    def __call__(self, batch: SceneBatch, scene_ids: list[tuple[str, int]], augment: bool = False) -> np.ndarray:
+        modes = self._modes(batch, scene_ids)
+        if augment and self.cfg.augment_prob > 0:
+            c = self.cfg
+            std = (c.augment_speed_std, c.augment_heading_std)
+            modes = perturb_modes(modes, batch.pose, c.augment_prob, *std, self.rng)
+        return modes
+
+    def _modes(self, batch: SceneBatch, scene_ids: list[tuple[str, int]]) -> np.ndarray:
         if all(s in self.preds for s in scene_ids):
             return self.preds.batch(scene_ids, batch.pose.shape[1])
         if self.cfg.fallback_modes == "physics":
@@ -186,11 +194,13 @@ class Trainer:
                 f.write(json.dumps({"time": time.time(), **record}) + "\n")
 
     # --- loop ----------------------------------------------------------------------------------------
-    def batches(self, ds: SceneDataset, idx: list[np.ndarray]) -> Iterator[tuple[SceneBatch, np.ndarray]]:
+    def batches(
+        self, ds: SceneDataset, idx: list[np.ndarray], augment: bool = False
+    ) -> Iterator[tuple[SceneBatch, np.ndarray]]:
         for b in idx:
             ids = [ds.scene_id(int(i)) for i in b]
             batch = collate([ds[int(i)] for i in b])
-            yield batch, self.modes(batch, ids)
+            yield batch, self.modes(batch, ids, augment)
 
     def train_epoch(self) -> dict[str, float]:
         cfg = self.cfg
@@ -200,7 +210,7 @@ class Trainer:
         idx = idx[self.batch_in_epoch :]
         bar = tqdm(total=len(idx), desc=f"epoch {self.epoch}", disable=not self.d.main, leave=False)
         t0, scenes, total = time.perf_counter(), 0, 0.0
-        for batch, modes in self.batches(self.train_ds, idx):
+        for batch, modes in self.batches(self.train_ds, idx, augment=True):
             x = to_device(batch, modes, self.d.device)
             out = self.model(*(x[k] for k in INPUTS))
             loss = refinement_loss(
