@@ -50,6 +50,10 @@ def gather_topk_lanes(xy: Tensor, lanes: Tensor, lane_mask: Tensor, k: int) -> t
         valid (B, A, k).
     """
     d = torch.linalg.vector_norm(xy[:, :, None, None, :] - lanes[:, None], dim=-1).amin(-1)  # (B, A, L)
+    # Successive lanes share end points, so exact ties are common: break them by lane index, the same way for
+    # any padding (top-k alone resolves ties differently for different L, so a scene's answer would depend on
+    # the other scenes of its batch).
+    d = d + 1e-6 * torch.ones_like(lane_mask, dtype=d.dtype).cumsum(-1).unsqueeze(1)
     far = torch.full_like(d, 1e6)
     d = torch.cat([torch.where(lane_mask.unsqueeze(1), d, far), far[:, :, :1].expand(-1, -1, k)], dim=-1)
     dist, idx = torch.topk(d, k, dim=-1, largest=False)

@@ -118,8 +118,11 @@ def preselect_lanes(traj: Tensor, lanes: Tensor, lane_mask: Tensor, k: int, stri
     w = traj.index_select(-2, t_idx).flatten(1, 3)  # (B, A*K*Ts, 2)
     p = lanes.index_select(-2, p_idx)  # (B, L, Ps, 2)
     pf = p.flatten(1, 2)  # (B, L*Ps, 2)
-    diff = w.unsqueeze(2) - pf.unsqueeze(1)  # (B, A*K*Ts, L*Ps, 2): exact, so ties resolve identically
-    d2 = (diff * diff).sum(-1)
+    # Exact (no |a|^2 + |b|^2 - 2ab cancellation, so ties resolve identically); x and y apart because a
+    # broadcast over a trailing axis of 2 is slow in onnxruntime.
+    dx = w[..., 0].unsqueeze(2) - pf[..., 0].unsqueeze(1)  # (B, A*K*Ts, L*Ps)
+    dy = w[..., 1].unsqueeze(2) - pf[..., 1].unsqueeze(1)
+    d2 = dx * dx + dy * dy
     d2 = d2.unflatten(2, (-1, p.shape[2])).amin(-1)  # (B, A*K*Ts, L); -1 keeps A, L dynamic in ONNX
     d2 = d2.unflatten(1, (-1, traj.shape[2], t_idx.shape[0])).amin(3)  # (B, A, K, L)
     d2 = d2.masked_fill(~lane_mask[:, None, None, :], 1e12)
@@ -183,8 +186,9 @@ def traj_lane(
     steps, points = traj.shape[-2], sel.shape[-2]
     # t_ik from waypoint-to-lane-point distances (no (T, segment) expansion), then the exact
     # point-to-polyline distance for that waypoint only.
-    diff = traj[:, :, :, None, :, None] - sel.unsqueeze(-3)  # (B, A, K, M, T, P, 2), exact (no cancellation)
-    d2 = (diff * diff).sum(-1)
+    dx = traj[..., 0][:, :, :, None, :, None] - sel[..., 0].unsqueeze(-2)  # (B, A, K, M, T, P), exact
+    dy = traj[..., 1][:, :, :, None, :, None] - sel[..., 1].unsqueeze(-2)
+    d2 = dx * dx + dy * dy
     t_star = torch.div(torch.argmin(d2.flatten(-2), -1), points, rounding_mode="floor")  # (B, A, K, M)
     onehot_t = _onehot(t_star, steps)  # (B, A, K, M, T)
     way_pt = torch.einsum("bakmt,baktc->bakmc", onehot_t, traj)

@@ -86,3 +86,16 @@ def test_short_overfit_reduces_loss(real_scenes):
         opt.step()
         losses.append(loss.item())
     assert losses[-1] < 0.4 * losses[0]
+
+
+def test_answer_does_not_depend_on_the_rest_of_the_batch(real_scenes):
+    """Lanes that share end points tie in the top-k lane choice; ties must resolve the same for any padding."""
+    torch.manual_seed(0)
+    model = BaselineForecaster(SMALL).eval()
+    alone = collate(real_scenes[:1])
+    mixed = collate(real_scenes[:1] + real_scenes[1:5])
+    with torch.no_grad():
+        a, _ = run_model(model, alone)
+        b, _ = run_model(model, mixed)
+    n = real_scenes[0].num_agents
+    np.testing.assert_allclose(b.numpy()[0, :n], a.numpy()[0], atol=1e-4)
