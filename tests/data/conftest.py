@@ -15,7 +15,7 @@ SMALL_RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
 def data_root() -> Path:
     root = default_data_root()
     if not (root / "recorded_trackfiles").is_dir():
-        pytest.skip(f"INTERACTION data not found at {root}")
+        raise RuntimeError(f"INTERACTION data not found at {root}; set SREFINER_DATA_ROOT")
     return root
 
 
@@ -23,7 +23,7 @@ def data_root() -> Path:
 def av2_dir() -> Path:
     d = default_data_root().parent / "av2" / "0a1e6f0a-1817-4a98-b02e-db8c9327d151"
     if not d.is_dir():
-        pytest.skip(f"AV2 scenario not found at {d}")
+        raise RuntimeError(f"AV2 scenario not found at {d}")
     return d
 
 

@@ -8,7 +8,6 @@ import json
 import re
 from pathlib import Path
 
-import pytest
 import yaml
 from prometheus_client.metrics import MetricWrapperBase
 
@@ -106,8 +105,7 @@ def test_declared_names_include_the_brief(tmp_path: Path) -> None:
 
 def test_metrics_md_matches_the_module() -> None:
     md = REPO / "service" / "METRICS.md"
-    if not md.exists():
-        pytest.skip("service/METRICS.md not written yet; names checked against service/metrics.py")
+    assert md.is_file(), "service/METRICS.md documents every metric and must exist"
     documented = set(re.findall(r"`(srefiner_[a-z0-9_]+)", md.read_text()))
     samples = declared()
     families = {fam.name for obj in vars(server_metrics).values() if isinstance(obj, MetricWrapperBase)
