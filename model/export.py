@@ -94,6 +94,8 @@ def export_onnx(
             dynamo=False,
         )
     proto = onnx.load(str(path))
+    _pin_static_output_dims(proto, contract)
+    onnx.save(proto, str(path))
     onnx.checker.check_model(proto, full_check=True)
     names = ([i.name for i in proto.graph.input], [o.name for o in proto.graph.output])
     want = ([t.name for t in contract.inputs], [t.name for t in contract.outputs])
@@ -104,6 +106,23 @@ def export_onnx(
     sidecar = sidecar_dict(contract, path, metadata)
     path.with_suffix(".json").write_text(json.dumps(sidecar, indent=2, sort_keys=True, default=str) + "\n")
     return sidecar
+
+
+def _pin_static_output_dims(proto: Any, contract: ModelContract) -> None:
+    """Write the contract's fixed output sizes (K, T, 2) into the graph outputs: the exporter can lose them
+    behind gathers, and the service checks them at start. Parity tests guarantee the values."""
+    specs = {t.name: t for t in contract.outputs}
+    for out in proto.graph.output:
+        spec = specs.get(out.name)
+        dims = out.type.tensor_type.shape.dim
+        if spec is None or len(dims) != len(spec.axes):
+            continue
+        for dim, axis in zip(dims, spec.axes, strict=True):
+            if isinstance(axis, int):
+                dim.Clear()
+                dim.dim_value = axis
+            elif not dim.HasField("dim_value"):
+                dim.dim_param = axis
 
 
 def sidecar_dict(contract: ModelContract, path: Path, metadata: Mapping[str, Any]) -> dict[str, Any]:

@@ -18,13 +18,19 @@ def rotation(heading: Tensor) -> Tensor:
 
 
 def rotate(vec: Tensor, rot: Tensor) -> Tensor:
-    """Apply R to vectors: vec (..., 2), rot (..., 2, 2) broadcastable -> (..., 2)."""
-    return (rot * vec.unsqueeze(-2)).sum(-1)
+    """Apply R to vectors: vec (..., 2), rot (..., 2, 2) broadcastable -> (..., 2).
+
+    Written per component (no (..., 2, 2) product + reduction, which is slow in onnxruntime)."""
+    c, s = rot[..., 0, 0], rot[..., 1, 0]
+    x, y = vec[..., 0], vec[..., 1]
+    return torch.stack([c * x - s * y, s * x + c * y], -1)
 
 
 def rotate_inv(vec: Tensor, rot: Tensor) -> Tensor:
     """Apply R^T to vectors (scene-frame direction -> frame of R): vec (..., 2), rot (..., 2, 2)."""
-    return (rot * vec.unsqueeze(-1)).sum(-2)
+    c, s = rot[..., 0, 0], rot[..., 1, 0]
+    x, y = vec[..., 0], vec[..., 1]
+    return torch.stack([c * x + s * y, -s * x + c * y], -1)
 
 
 def safe_norm(vec: Tensor, eps: float = 1e-12) -> Tensor:

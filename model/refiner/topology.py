@@ -65,11 +65,18 @@ def traj_traj(traj: Tensor, origin: Tensor, rot: Tensor, dt: float) -> TrajTrajT
     g, v, a = (x.transpose(1, 2) for x in (traj, v, a))  # (B, K, A, T, 2)
     diff = g.unsqueeze(2) - g.unsqueeze(3)  # (B, K, i, j, T, 2): y_j(t) - y_i(t)
     dist_t = safe_norm(diff)  # (B, K, A, A, T)
-    onehot = _onehot(torch.argmin(dist_t, -1), dist_t.shape[-1])
-    d = (dist_t * onehot).sum(-1)
-    delta = (diff * onehot.unsqueeze(-1)).sum(-2)  # P_ji - P_ij, scene frame
-    gather_i = lambda x: torch.einsum("bkijt,bkitc->bkijc", onehot, x)  # noqa: E731
-    gather_j = lambda x: torch.einsum("bkijt,bkjtc->bkijc", onehot, x)  # noqa: E731
+    t_ij = torch.argmin(dist_t, -1, keepdim=True)  # (B, K, A, A, 1), first index on ties
+    d = torch.gather(dist_t, -1, t_ij).squeeze(-1)
+    idx2 = t_ij.unsqueeze(-1).expand(*t_ij.shape, 2)  # (B, K, A, A, 1, 2)
+    delta = torch.gather(diff, -2, idx2).squeeze(-2)  # P_ji - P_ij, scene frame
+    n = g.shape[2]
+
+    def gather_i(x: Tensor) -> Tensor:  # x (B, K, A, T, 2) at t_ij of agent i -> (B, K, A, A, 2)
+        return torch.gather(x.unsqueeze(3).expand(-1, -1, -1, n, -1, -1), -2, idx2).squeeze(-2)
+
+    def gather_j(x: Tensor) -> Tensor:  # ... of agent j
+        return torch.gather(x.unsqueeze(2).expand(-1, -1, n, -1, -1, -1), -2, idx2).squeeze(-2)
+
     rot_i = rot[:, None, :, None]  # (B, 1, i, 1, 2, 2)
     parts = [gather_i(v), gather_j(v), gather_i(a), gather_j(a)]
     parts = [rotate_inv(p, rot_i) for p in parts]
