@@ -38,10 +38,9 @@ def _metric_keys(result: dict[str, float]) -> dict[str, float]:
 def main(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from model.baseline.train import score_batch
     from model.data.dataset import SceneDataset, iter_batches
     from model.data.split import all_recordings
-    from model.metrics import Accumulator
+    from model.metrics import Accumulator, score_batch
     from model.onnx_models import OnnxModel, baseline_modes, refined_modes
 
     start = time.time()

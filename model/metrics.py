@@ -265,3 +265,9 @@ def actor_mr(pred: np.ndarray, gt: np.ndarray, scored: np.ndarray) -> float:
     ps = evaluate_joint_per_scene(pred, gt, scored, zeros, zeros)
     total = int(ps.n_scored.sum())
     return float(ps.actor_misses.sum() / total) if total else float("nan")
+
+
+def score_batch(acc: Accumulator, pred: np.ndarray, batch) -> None:  # noqa: ANN001 (model.data.scene.SceneBatch)
+    """Add one batch's predictions (B, A, K, T, 2), scene frame, to `acc`: GT, scored mask, final heading and
+    speed all come from the batch."""
+    acc.update(pred, batch.fut_xy, batch.scored, final_heading(batch.fut_psi), final_speed(batch.fut_xy))

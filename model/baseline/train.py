@@ -48,16 +48,9 @@ def run_model(model: BaselineForecaster, batch: SceneBatch) -> tuple[torch.Tenso
     return model(*(t[name] for name in BASELINE_INPUTS))
 
 
-def score_batch(acc, modes: np.ndarray, batch: SceneBatch) -> None:  # noqa: ANN001
-    """Add one batch's predictions (B, A, K, T, 2) to a `model.metrics.Accumulator`."""
-    from model.metrics import final_speed
-
-    acc.update(modes, batch.fut_xy, batch.scored, batch.fut_psi[..., -1], final_speed(batch.fut_xy))
-
-
 @torch.no_grad()
 def validate(model: BaselineForecaster, batches) -> dict[str, float]:  # noqa: ANN001
-    from model.metrics import Accumulator
+    from model.metrics import Accumulator, score_batch
 
     model.eval()
     acc = Accumulator()

@@ -45,7 +45,7 @@ class Scores:
         self.off = [0, 0]
 
     def update(self, pred: np.ndarray, batch) -> None:  # noqa: ANN001
-        from model.baseline.train import score_batch
+        from model.metrics import score_batch
         from model.safety import collision_counts, offlane_counts
 
         score_batch(self.acc, pred, batch)

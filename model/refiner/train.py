@@ -263,10 +263,8 @@ class Trainer:
         for batch, modes in self.batches(self.val_ds, idx):
             x = to_device(batch, modes, self.d.device)
             pred = self.net(*(x[k] for k in INPUTS))[-1].cpu().numpy()
-            scored = batch.scored & batch.agent_mask
-            head, speed = metrics.final_heading(batch.fut_psi), metrics.final_speed(batch.fut_xy)
-            refined.update(pred, batch.fut_xy, scored, head, speed)
-            baseline.update(modes, batch.fut_xy, scored, head, speed)
+            metrics.score_batch(refined, pred, batch)  # padded agents are never scored (collate pads False)
+            metrics.score_batch(baseline, modes, batch)
         return {**refined.result(), **{f"input_{k}": v for k, v in baseline.result().items()}}
 
     def fit(self) -> dict[str, float]:
