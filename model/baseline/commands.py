@@ -11,6 +11,8 @@ from model.cli_args import add_data_args, take
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from model.baseline.train import TrainConfig
+
     p = sub.add_parser("train-baseline", help="train the joint baseline forecaster (resumable)")
     add_data_args(p)
     p.add_argument("--out", type=Path, default=Path("runs/baseline"), help="checkpoints and log.jsonl")
@@ -18,7 +20,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    p.add_argument("--warmup-steps", type=int, default=300)
+    p.add_argument("--final-weight", type=float, default=TrainConfig.final_weight,
+                   help="winner selection by joint ADE + this x joint FDE (0 = by ADE alone)")
+    p.add_argument("--init-from", type=Path, default=None,
+                   help="start from this checkpoint's weights and network config (fresh optimiser and schedule)")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt (wins over --init-from)")
     p.add_argument("--max-train-scenes", type=int, default=0, help="0 = all (for smoke runs)")
     p.add_argument("--max-val-scenes", type=int, default=0, help="0 = all")
     p.set_defaults(func=train_main)
@@ -39,7 +46,10 @@ def train_main(args: argparse.Namespace) -> int:
 
     train = take(SceneDataset(args.cache_dir, train_recordings(args.data_root), args.data_root), args.max_train_scenes)
     val = take(SceneDataset(args.cache_dir, val_recordings(args.data_root), args.data_root), args.max_val_scenes)
-    cfg = replace(TrainConfig(), epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, threads=args.threads)
+    cfg = replace(TrainConfig(), epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, threads=args.threads,
+                  warmup_steps=args.warmup_steps, final_weight=args.final_weight)
+    if args.init_from is not None:
+        cfg = replace(cfg, init_from=str(args.init_from), model=init_config(args.init_from))
     steps = -(-len(train) // cfg.batch_size)
     trainer = Trainer(cfg, args.out, steps)
     if args.resume and trainer.resume():
@@ -64,6 +74,20 @@ def train_main(args: argparse.Namespace) -> int:
     slim_checkpoint(args.out / "best.pt", args.out / "baseline.pt")
     print(f"best val minJointFDE {trainer.best_fde:.3f}; shippable checkpoint {args.out / 'baseline.pt'}")
     return 0
+
+
+def init_config(path: Path):  # noqa: ANN201
+    """Network config of the checkpoint to start from, with a clear error for a missing or foreign file."""
+    import torch
+
+    from model.baseline.network import BaselineConfig
+
+    if not path.is_file():
+        raise SystemExit(f"--init-from {path}: no such checkpoint")
+    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    if "config" not in ckpt or "state_dict" not in ckpt:
+        raise SystemExit(f"--init-from {path}: not a baseline checkpoint (no 'config'/'state_dict')")
+    return BaselineConfig(**ckpt["config"])
 
 
 def predict_cache_main(args: argparse.Namespace) -> int:

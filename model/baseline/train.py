@@ -32,6 +32,8 @@ class TrainConfig:
     seed: int = 0
     ckpt_every: int = 200
     max_val_scenes: int = 0  # 0 = all
+    final_weight: float = 1.0  # winner selection: joint ADE + final_weight * joint FDE (see loss.py)
+    init_from: str = ""  # weights (and network config) of this checkpoint; fresh optimiser and schedule
     model: BaselineConfig = field(default_factory=BaselineConfig)
 
 
@@ -70,6 +72,8 @@ class Trainer:
         self.cfg, self.out = cfg, out_dir
         self.out.mkdir(parents=True, exist_ok=True)
         self.model = BaselineForecaster(cfg.model)
+        if cfg.init_from:
+            self.model.load_state_dict(torch.load(cfg.init_from, map_location="cpu", weights_only=False)["state_dict"])
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         self.total = cfg.epochs * steps_per_epoch
         self.sched = torch.optim.lr_scheduler.LambdaLR(
@@ -119,7 +123,8 @@ class Trainer:
             batch = collate([dataset[int(i)] for i in idx])
             modes, logits = run_model(self.model, batch)
             t = to_torch(batch)
-            loss, parts = joint_wta_loss(modes, logits, t["fut_xy"], t["fut_mask"] & t["agent_mask"][..., None])
+            mask = t["fut_mask"] & t["agent_mask"][..., None]
+            loss, parts = joint_wta_loss(modes, logits, t["fut_xy"], mask, final_weight=self.cfg.final_weight)
             self.opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.grad_clip)

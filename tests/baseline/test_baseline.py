@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from model import io_spec
-from model.baseline.loss import joint_displacement, joint_wta_loss
+from model.baseline.loss import joint_displacement, joint_final_displacement, joint_wta_loss
 from model.baseline.network import BaselineConfig, BaselineForecaster
 from model.baseline.train import run_model
 from model.data.scene import collate
@@ -68,6 +68,31 @@ def test_joint_selection_uses_whole_world():
     d = joint_displacement(modes, gt, torch.ones(1, 2, io_spec.FUT_STEPS, dtype=torch.bool))
     assert int(d.argmin()) == 2
     assert float(d[0, 1]) == pytest.approx(0.5 * math.hypot(5, 5))
+
+
+def test_final_weight_selects_the_world_with_the_better_end_point():
+    """World 1 is closer on average (ADE 0.525 vs 0.6) but ends 1 m off; world 2 ends exactly on the truth."""
+    T = io_spec.FUT_STEPS
+    gt = torch.zeros(1, 1, T, 2)
+    mask = torch.ones(1, 1, T, dtype=torch.bool)
+    modes = torch.full((1, 1, io_spec.NUM_MODES, T, 2), 50.0)
+    modes[0, 0, 1:3] = 0.0
+    modes[0, 0, 1, :, 0] = 0.5 * (T - 1 - torch.arange(T)) / (T - 1) + 0.25  # 0.75 -> 0.25 m: ADE 0.5, FDE 0.25
+    modes[0, 0, 1, -1, 0] = 1.0  # ...but the last step 1 m off
+    modes[0, 0, 2, :, 0] = 1.2 * (T - 1 - torch.arange(T)) / (T - 1)  # 1.2 -> 0 m: ADE 0.6, FDE 0
+    ade, fde = joint_displacement(modes, gt, mask), joint_final_displacement(modes, gt, mask)
+    assert int(ade.argmin()) == 1 and int(fde.argmin()) == 2
+    assert float(fde[0, 1]) == pytest.approx(1.0) and float(fde[0, 2]) == pytest.approx(0.0, abs=1e-6)
+    logits = torch.zeros(1, io_spec.NUM_MODES)
+    _, by_ade = joint_wta_loss(modes, logits, gt, mask, final_weight=0.0)
+    _, by_both = joint_wta_loss(modes, logits, gt, mask, final_weight=1.0)
+    assert by_ade["reg"] == pytest.approx(_huber(modes[0, 0, 1], gt[0, 0]), rel=1e-5)
+    assert by_both["reg"] == pytest.approx(_huber(modes[0, 0, 2], gt[0, 0]), rel=1e-5)
+
+
+def _huber(pred: torch.Tensor, target: torch.Tensor) -> float:
+    """Huber loss summed over x and y, averaged over steps (the loss's normalisation)."""
+    return float(torch.nn.functional.smooth_l1_loss(pred, target, reduction="sum")) / pred.shape[0]
 
 
 def test_short_overfit_reduces_loss(real_scenes):
