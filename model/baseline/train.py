@@ -45,6 +45,14 @@ def lr_factor(step: int, total: int, warmup: int) -> float:
     return 0.01 + 0.99 * 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
+LINEAGE_KEYS = ("epoch", "step", "train_seconds", "best_fde", "train_config")
+
+
+def lineage_of(ckpt: dict) -> list[dict]:
+    """The runs a checkpoint descends from, oldest first, itself last (what --init-from started from)."""
+    return [*ckpt.get("lineage", []), {k: ckpt.get(k) for k in LINEAGE_KEYS}]
+
+
 def run_model(model: BaselineForecaster, batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor]:
     t = to_torch(batch)
     return model(*(t[name] for name in BASELINE_INPUTS))
@@ -72,8 +80,11 @@ class Trainer:
         self.cfg, self.out = cfg, out_dir
         self.out.mkdir(parents=True, exist_ok=True)
         self.model = BaselineForecaster(cfg.model)
+        self.lineage: list[dict] = []
         if cfg.init_from:
-            self.model.load_state_dict(torch.load(cfg.init_from, map_location="cpu", weights_only=False)["state_dict"])
+            init = torch.load(cfg.init_from, map_location="cpu", weights_only=False)
+            self.model.load_state_dict(init["state_dict"])
+            self.lineage = lineage_of(init)
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         self.total = cfg.epochs * steps_per_epoch
         self.sched = torch.optim.lr_scheduler.LambdaLR(
@@ -90,6 +101,7 @@ class Trainer:
             "best_fde": self.best_fde,
             "train_seconds": self.train_seconds,
             "train_config": asdict(self.cfg),
+            "lineage": self.lineage,
             "rng": torch.get_rng_state(),
         }
 
@@ -108,6 +120,7 @@ class Trainer:
         self.sched.load_state_dict(ckpt["scheduler"])
         self.epoch, self.step = ckpt["epoch"], ckpt["step"]
         self.best_fde, self.train_seconds = ckpt["best_fde"], ckpt.get("train_seconds", 0.0)
+        self.lineage = ckpt.get("lineage", [])
         torch.set_rng_state(ckpt["rng"])
         return True
 

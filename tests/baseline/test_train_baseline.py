@@ -51,6 +51,7 @@ def test_init_from_takes_weights_and_config_but_not_the_schedule(trained, tmp_pa
     fresh = Trainer(replace(cfg, init_from=str(out / "last.pt"), model=model_cfg), tmp_path, len(BATCHES))
     assert fresh.step == 0 and fresh.epoch == 0
     assert _same(_weights(fresh), _weights(trainer))
+    assert [run["step"] for run in fresh.state()["lineage"]] == [2], "the run it started from is recorded"
 
 
 def test_init_from_rejects_missing_and_foreign_files(tmp_path):
