@@ -15,6 +15,7 @@ COMMANDS: dict[str, str] = {
     "data": "model.data.commands",
     "train-baseline": "model.baseline.commands",
     "predict-cache": "model.baseline.commands",
+    "average-baseline": "model.baseline.commands",
     "physics": "model.physics",
     "train-refiner": "model.refiner.commands",
     "ablations": "model.refiner.commands",

@@ -28,7 +28,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt (wins over --init-from)")
     p.add_argument("--max-train-scenes", type=int, default=0, help="0 = all (for smoke runs)")
     p.add_argument("--max-val-scenes", type=int, default=0, help="0 = all")
+    p.add_argument("--keep-epochs", type=int, default=5,
+                   help="keep the weights of the last N epoch ends (OUT/epoch_E.pt) for `average-baseline`")
     p.set_defaults(func=train_main)
+
+    v = sub.add_parser("average-baseline", help="average the weights of a run's last epochs and validate them")
+    add_data_args(v)
+    v.add_argument("checkpoints", type=Path, nargs="+", help="epoch_E.pt files of one run")
+    v.add_argument("--meta-from", type=Path, required=True, help="checkpoint whose lineage and configs are kept")
+    v.add_argument("--out", type=Path, required=True)
+    v.add_argument("--threads", type=int, default=2)
+    v.set_defaults(func=average_main)
 
     q = sub.add_parser("predict-cache", help="cache the baseline's K joint modes for every scene of both splits")
     add_data_args(q)
@@ -69,10 +79,37 @@ def train_main(args: argparse.Namespace) -> int:
             trainer.best_fde = metrics["minJointFDE"]
             trainer.save("best", {"val_metrics": metrics, "val_recordings": list(val_recordings(args.data_root))})
         trainer.save("last")
+        if trainer.epoch > cfg.epochs - args.keep_epochs:
+            trainer.save_weights(args.out / f"epoch_{trainer.epoch}.pt")
     from model.baseline.network import slim_checkpoint
 
     slim_checkpoint(args.out / "best.pt", args.out / "baseline.pt")
     print(f"best val minJointFDE {trainer.best_fde:.3f}; shippable checkpoint {args.out / 'baseline.pt'}")
+    return 0
+
+
+def average_main(args: argparse.Namespace) -> int:
+    import torch
+
+    from model.baseline.average import average_checkpoints
+    from model.baseline.network import BaselineConfig, BaselineForecaster
+    from model.baseline.train import validate
+    from model.data.dataset import SceneDataset, iter_batches
+    from model.data.split import val_recordings
+
+    for path in [*args.checkpoints, args.meta_from]:
+        if not path.is_file():
+            raise SystemExit(f"{path}: no such checkpoint")
+    torch.set_num_threads(args.threads)
+    ckpt = average_checkpoints(args.checkpoints, args.meta_from)
+    model = BaselineForecaster(BaselineConfig(**ckpt["config"]))
+    model.load_state_dict(ckpt["state_dict"])
+    val = SceneDataset(args.cache_dir, val_recordings(args.data_root), args.data_root)
+    ckpt["val_metrics"] = validate(model, iter_batches(val, 64, shuffle=False, seed=0))
+    ckpt["best_fde"] = ckpt["val_metrics"]["minJointFDE"]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(ckpt, args.out)
+    print(json.dumps({"averaged_epochs": ckpt["averaged_epochs"], "val": ckpt["val_metrics"]}))
     return 0
 
 

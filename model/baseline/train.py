@@ -110,6 +110,10 @@ class Trainer:
         save_checkpoint(tmp, self.model, {**self.state(), **(extra or {})})
         tmp.replace(self.out / f"{name}.pt")
 
+    def save_weights(self, path: Path) -> None:
+        """Network config and weights only (an epoch end kept for averaging)."""
+        torch.save({"config": asdict(self.model.cfg), "state_dict": self.model.state_dict(), "epoch": self.epoch}, path)
+
     def resume(self) -> bool:
         path = self.out / "last.pt"
         if not path.exists():

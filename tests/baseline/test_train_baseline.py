@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from model.baseline.average import average_checkpoints, average_state_dicts
 from model.baseline.commands import init_config
 from model.baseline.network import BaselineConfig
 from model.baseline.train import TrainConfig, Trainer
@@ -60,3 +61,23 @@ def test_init_from_rejects_missing_and_foreign_files(tmp_path):
     torch.save({"weights": {}}, tmp_path / "foreign.pt")
     with pytest.raises(SystemExit, match="not a baseline checkpoint"):
         init_config(tmp_path / "foreign.pt")
+
+
+def test_average_is_the_elementwise_mean_and_keeps_the_metadata(trained, tmp_path):
+    cfg, out, trainer = trained
+    start = Trainer(cfg, tmp_path / "start", len(BATCHES))  # same seed: the weights before training
+    start.save_weights(tmp_path / "epoch_0.pt")
+    trainer.save_weights(tmp_path / "epoch_1.pt")
+    avg = average_checkpoints([tmp_path / "epoch_0.pt", tmp_path / "epoch_1.pt"], meta_from=out / "last.pt")
+    a, b = start.model.state_dict(), trainer.model.state_dict()
+    for k, v in avg["state_dict"].items():
+        torch.testing.assert_close(v, (a[k] + b[k]) / 2)
+    assert avg["averaged_epochs"] == [0, 0] and avg["step"] == 2 and "optimizer" not in avg
+
+
+def test_average_refuses_different_networks():
+    x = {"w": torch.ones(2)}
+    with pytest.raises(ValueError, match="different parameters"):
+        average_state_dicts([x, {"v": torch.ones(2)}])
+    with pytest.raises(ValueError, match="nothing"):
+        average_state_dicts([])
