@@ -86,9 +86,11 @@ def main(args: argparse.Namespace) -> int:
         refined = refined_modes(OnnxModel(ref_path, io_spec.REFINER_CONTRACT), batch, base)[0]
     fig, ax = plt.subplots(figsize=(7, 7), dpi=120)
     draw(ax, scene, base[0], refined)
-    ax.set_title(f"{rec} window {args.window}: {int(scene.scored.sum())} scored agents, K={io_spec.NUM_MODES}")
+    scored = int(scene.scored.sum())
+    title = f"{rec} window {args.window}\n{scored} scored agents, K = {io_spec.NUM_MODES} joint worlds"
+    ax.set_title(title, fontsize=10)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(args.out)
+    fig.savefig(args.out, bbox_inches="tight")
     print(f"wrote {args.out}")
     return 0
