@@ -8,6 +8,8 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from model.baseline.network import TRAINING_STATE
+
 
 def average_state_dicts(states: Sequence[dict[str, Tensor]]) -> dict[str, Tensor]:
     """Element-wise mean of floating-point tensors; integer buffers are taken from the last state."""
@@ -33,7 +35,7 @@ def average_checkpoints(paths: Sequence[Path], meta_from: Path) -> dict:
     meta = torch.load(meta_from, map_location="cpu", weights_only=False)
     if meta.get("config") != ckpts[0].get("config"):
         raise ValueError(f"{meta_from}: network config differs from the averaged checkpoints")
-    keep = {k: v for k, v in meta.items() if k not in ("state_dict", "optimizer", "scheduler", "rng", "val_metrics")}
+    keep = {k: v for k, v in meta.items() if k not in (*TRAINING_STATE, "val_metrics")}
     return {
         **keep,
         "state_dict": average_state_dicts([c["state_dict"] for c in ckpts]),

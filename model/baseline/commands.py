@@ -92,7 +92,7 @@ def average_main(args: argparse.Namespace) -> int:
     import torch
 
     from model.baseline.average import average_checkpoints
-    from model.baseline.network import BaselineConfig, BaselineForecaster
+    from model.baseline.network import model_from_checkpoint
     from model.baseline.train import validate
     from model.data.dataset import SceneDataset, iter_batches
     from model.data.split import val_recordings
@@ -102,8 +102,7 @@ def average_main(args: argparse.Namespace) -> int:
             raise SystemExit(f"{path}: no such checkpoint")
     torch.set_num_threads(args.threads)
     ckpt = average_checkpoints(args.checkpoints, args.meta_from)
-    model = BaselineForecaster(BaselineConfig(**ckpt["config"]))
-    model.load_state_dict(ckpt["state_dict"])
+    model = model_from_checkpoint(ckpt)
     val = SceneDataset(args.cache_dir, val_recordings(args.data_root), args.data_root)
     ckpt["val_metrics"] = validate(model, iter_batches(val, 64, shuffle=False, seed=0))
     ckpt["best_fde"] = ckpt["val_metrics"]["minJointFDE"]

@@ -169,11 +169,16 @@ def save_checkpoint(path: Path, model: BaselineForecaster, extra: dict) -> None:
     torch.save({"config": asdict(model.cfg), "state_dict": model.state_dict(), **extra}, path)
 
 
+def model_from_checkpoint(ckpt: dict) -> BaselineForecaster:
+    """The forecaster (eval mode) that a loaded checkpoint dict describes."""
+    model = BaselineForecaster(BaselineConfig(**ckpt["config"]))
+    model.load_state_dict(ckpt["state_dict"])
+    return model.eval()
+
+
 def build_from_checkpoint(path: str | Path) -> tuple[BaselineForecaster, dict]:
     """Load a trained forecaster (eval mode) and its checkpoint metadata."""
     ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    model = BaselineForecaster(BaselineConfig(**ckpt["config"]))
-    model.load_state_dict(ckpt["state_dict"])
-    model.eval()
+    model = model_from_checkpoint(ckpt)
     meta = {k: v for k, v in ckpt.items() if k not in TRAINING_STATE}
     return model, meta

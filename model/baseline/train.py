@@ -112,7 +112,7 @@ class Trainer:
 
     def save_weights(self, path: Path) -> None:
         """Network config and weights only (an epoch end kept for averaging)."""
-        torch.save({"config": asdict(self.model.cfg), "state_dict": self.model.state_dict(), "epoch": self.epoch}, path)
+        save_checkpoint(path, self.model, {"epoch": self.epoch})
 
     def resume(self) -> bool:
         path = self.out / "last.pt"
