@@ -46,6 +46,8 @@ TT_RADIUS: Final[float] = 50.0  # trajectory-trajectory radius tau_a, metres
 TL_RADIUS: Final[float] = 10.0  # trajectory-lane radius tau_l, metres
 LANE_TOPK: Final[int] = 8  # lanes gathered per trajectory (top-k nearest), flat in map size
 BASELINE_LANE_TOPK: Final[int] = 16  # lanes gathered per agent by the baseline encoder
+BASELINE_END_LANE_TOPK: Final[int] = 8  # lanes the refinement stage gathers per proposed end point
+BASELINE_END_LANE_RADIUS: Final[float] = 30.0  # metres; lanes the baseline's refinement stage reads per end point
 BRAID_EPS: Final[float] = 2.0  # metres, braid-topology threshold epsilon (about one vehicle width)
 REFINE_ITERS: Final[int] = 3  # iterations I
 

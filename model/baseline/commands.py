@@ -23,8 +23,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--warmup-steps", type=int, default=300)
     p.add_argument("--final-weight", type=float, default=TrainConfig.final_weight,
                    help="winner selection by joint ADE + this x joint FDE (0 = by ADE alone)")
+    p.add_argument("--final-reg-weight", type=float, default=TrainConfig.final_reg_weight,
+                   help="extra regression weight on the winner's last step (0 = all steps alike)")
     p.add_argument("--init-from", type=Path, default=None,
                    help="start from this checkpoint's weights and network config (fresh optimiser and schedule)")
+    p.add_argument("--refine-stage", action="store_true",
+                   help="add the end-point refinement stage to the network (zero offset at start; with --init-from)")
+    p.add_argument("--train-only", default="", help="train only parameters with this name prefix, e.g. 'refine.'")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt (wins over --init-from)")
     p.add_argument("--max-train-scenes", type=int, default=0, help="0 = all (for smoke runs)")
     p.add_argument("--max-val-scenes", type=int, default=0, help="0 = all")
@@ -57,9 +62,12 @@ def train_main(args: argparse.Namespace) -> int:
     train = take(SceneDataset(args.cache_dir, train_recordings(args.data_root), args.data_root), args.max_train_scenes)
     val = take(SceneDataset(args.cache_dir, val_recordings(args.data_root), args.data_root), args.max_val_scenes)
     cfg = replace(TrainConfig(), epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, threads=args.threads,
-                  warmup_steps=args.warmup_steps, final_weight=args.final_weight)
+                  warmup_steps=args.warmup_steps, final_weight=args.final_weight, train_only=args.train_only,
+                  final_reg_weight=args.final_reg_weight)
     if args.init_from is not None:
         cfg = replace(cfg, init_from=str(args.init_from), model=init_config(args.init_from))
+    if args.refine_stage:
+        cfg = replace(cfg, model=replace(cfg.model, refine_stage=True))
     steps = -(-len(train) // cfg.batch_size)
     trainer = Trainer(cfg, args.out, steps)
     if args.resume and trainer.resume():

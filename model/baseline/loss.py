@@ -40,11 +40,14 @@ def joint_wta_loss(
     fut_mask: Tensor,
     score_weight: float = 0.1,
     final_weight: float = 0.0,
+    final_reg_weight: float = 0.0,
 ) -> tuple[Tensor, dict[str, float]]:
     """Huber regression of the best joint world plus cross-entropy on world scores.
 
     The best world minimises joint ADE + `final_weight` * joint FDE (0: by mean displacement alone, as
-    AutoBots; 1 weighs the end point, which minJointFDE scores, as much as the whole path).
+    AutoBots; 1 weighs the end point, which minJointFDE scores, as much as the whole path). The regression is
+    the Huber loss averaged over valid (agent, step) plus `final_reg_weight` x its average over the agents'
+    valid last steps (0: every step counts the same).
     """
     with torch.no_grad():
         cost = joint_displacement(modes, fut_xy, fut_mask)
@@ -54,7 +57,10 @@ def joint_wta_loss(
     b = torch.arange(modes.shape[0], device=modes.device)
     chosen = modes[b, :, best]  # (B, A, T, 2)
     m = fut_mask.unsqueeze(-1).to(modes.dtype)
-    reg = (F.smooth_l1_loss(chosen, fut_xy, reduction="none") * m).sum() / m.sum().clamp(min=1.0)
+    huber = F.smooth_l1_loss(chosen, fut_xy, reduction="none") * m  # (B, A, T, 2)
+    reg = huber.sum() / m.sum().clamp(min=1.0)
+    if final_reg_weight:
+        reg = reg + final_reg_weight * huber[:, :, -1].sum() / m[:, :, -1].sum().clamp(min=1.0)
     cls = F.cross_entropy(logits, best)
     loss = reg + score_weight * cls
     return loss, {"loss": loss.item(), "reg": reg.item(), "cls": cls.item()}

@@ -37,6 +37,7 @@ class BaselineConfig:
     lane_topk: int = io_spec.BASELINE_LANE_TOPK
     agent_radius: float = io_spec.TT_RADIUS
     dropout: float = 0.0
+    refine_stage: bool = False  # second pass that re-reads the lanes around each proposed end point
 
 
 class LaneEncoder(nn.Module):
@@ -93,6 +94,60 @@ class Block(nn.Module):
         return x + self.drop(self.ff(self.norm_ff(x)))
 
 
+def end_pose(local: Tensor, min_move: float = 0.5) -> Tensor:
+    """End point and heading of trajectories (..., T, 2) in the agent frame -> (..., 3).
+
+    Heading = direction of the last second of motion; 0 (the agent's present heading) for paths that move
+    less than `min_move` metres in it, whose direction is noise.
+    """
+    end = local[..., -1, :]
+    d = end - local[..., -1 - int(round(1.0 / io_spec.DT)), :]
+    heading = torch.atan2(d[..., 1], d[..., 0])
+    moving = torch.linalg.vector_norm(d, dim=-1) > min_move
+    return torch.cat([end, torch.where(moving, heading, torch.zeros_like(heading)).unsqueeze(-1)], dim=-1)
+
+
+class RefineStage(nn.Module):
+    """Second pass (QCNet-style proposal -> refinement): each world's proposal is encoded, attends to the top-k
+    lanes around its own end point and to the other agents of its world, and adds an offset to the proposal.
+
+    The offset head starts at zero, so a first stage trained alone is the exact starting point.
+    """
+
+    def __init__(self, cfg: BaselineConfig) -> None:
+        super().__init__()
+        d = cfg.width
+        self.topk = io_spec.BASELINE_END_LANE_TOPK
+        self.traj = MLP(io_spec.FUT_STEPS * 2, d, d)
+        self.rel_l2e = MLP(5, d, d)
+        self.null_lane = nn.Parameter(torch.zeros(d))
+        self.lane_blk = Block(d, cfg.heads, cfg.dropout)
+        self.agent_blk = Block(d, cfg.heads, cfg.dropout)
+        self.head = MLP(d, 2 * d, io_spec.FUT_STEPS * 2)
+        nn.init.zeros_(self.head[-1].weight)
+        nn.init.zeros_(self.head[-1].bias)
+
+    def forward(self, x: Tensor, local: Tensor, pose: Tensor, lane_feat: Tensor, lane_pose: Tensor,
+                lanes: Tensor, lane_mask: Tensor, r_a2a: Tensor, a_mask: Tensor) -> Tensor:
+        """x (B, K, A, D) world features; local (B, K, A, T, 2) proposals in the agent frame; pose (B, A, 3);
+        lane_feat (B, L, D), lane_pose (B, L, 3), lanes (B, L, P, 2), lane_mask (B, L) scene frame;
+        r_a2a (B, A, A, D), a_mask (B, A, A). Returns refined proposals (B, K, A, T, 2), agent frame."""
+        B, K, A, T, _ = local.shape
+        x = x + self.traj(local.flatten(-2))
+        e_local = end_pose(local)  # (B, K, A, 3) agent frame
+        e_xy = to_scene(e_local[..., :2], pose.unsqueeze(1))
+        e = torch.cat([e_xy, (e_local[..., 2] + pose[..., 2].unsqueeze(1)).unsqueeze(-1)], dim=-1).view(B, K * A, 3)
+        idx, dist, valid = gather_topk_lanes(e[..., :2], lanes, lane_mask, self.topk)
+        b = torch.arange(B, device=lanes.device).view(-1, 1, 1)
+        g_feat, g_pose = pad_lanes(lane_feat, self.topk)[b, idx], pad_lanes(lane_pose, self.topk)[b, idx]
+        pair = g_feat + self.rel_l2e(rel_pose_features(e.unsqueeze(2), g_pose))  # (B, K*A, k, D)
+        pair = torch.cat([pair, self.null_lane.expand(B, K * A, 1, -1)], dim=2)
+        valid = torch.cat([valid & (dist < io_spec.BASELINE_END_LANE_RADIUS), torch.ones_like(valid[..., :1])], dim=2)
+        h = self.lane_blk(x.reshape(B, 1, K * A, -1), pair, valid, self_attend=False).view(B, K, A, -1)
+        h = self.agent_blk(h, r_a2a, a_mask, self_attend=True)
+        return local + self.head(h).view(B, K, A, T, 2)
+
+
 class BaselineForecaster(nn.Module):
     """forward(hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask) -> (modes, mode_logits).
 
@@ -119,24 +174,26 @@ class BaselineForecaster(nn.Module):
         self.dec_agent = nn.ModuleList(Block(d, cfg.heads, cfg.dropout) for _ in range(cfg.dec_layers))
         self.head = MLP(d, 2 * d, io_spec.FUT_STEPS * 2)
         self.score = MLP(d, d, 1)
+        self.refine = RefineStage(cfg) if cfg.refine_stage else None
 
     def _lane_context(self, pose: Tensor, lanes: Tensor, lane_attr: Tensor, lane_mask: Tensor):
-        """Top-k nearest lanes per agent plus a learned null lane: keys (B, A, k+1, D), mask (B, A, k+1)."""
-        x_l, lane_pose = self.lane(lanes, lane_attr)
+        """Top-k nearest lanes per agent plus a learned null lane: keys (B, A, k+1, D), mask (B, A, k+1);
+        also every lane's feature (B, L, D) and pose (B, L, 3) for the refinement stage."""
+        lane_feat, lane_pose = self.lane(lanes, lane_attr)
         k = self.cfg.lane_topk
         idx, dist, valid = gather_topk_lanes(pose[..., :2], lanes, lane_mask, k)
         b = torch.arange(lanes.shape[0], device=lanes.device).view(-1, 1, 1)
-        x_l, lane_pose = pad_lanes(x_l, k)[b, idx], pad_lanes(lane_pose, k)[b, idx]
-        pair = x_l + self.rel_l2a(rel_pose_features(pose.unsqueeze(2), lane_pose))
+        x_l, g_pose = pad_lanes(lane_feat, k)[b, idx], pad_lanes(lane_pose, k)[b, idx]
+        pair = x_l + self.rel_l2a(rel_pose_features(pose.unsqueeze(2), g_pose))
         pair = torch.cat([pair, self.null_lane.expand(*pair.shape[:2], 1, -1)], dim=2)
         valid = torch.cat([valid & (dist < io_spec.SCENE_LANE_RADIUS), torch.ones_like(valid[..., :1])], dim=2)
-        return pair, valid
+        return pair, valid, lane_feat, lane_pose
 
     def forward(self, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask):
         B, A = agent_mask.shape
         K = io_spec.NUM_MODES
         x = self.hist(hist_xy, hist_mask, pose).unsqueeze(1)  # (B, 1, A, D)
-        l_pair, l_mask = self._lane_context(pose, lanes, lane_attr, lane_mask)
+        l_pair, l_mask, lane_feat, lane_pose = self._lane_context(pose, lanes, lane_attr, lane_mask)
         rel_in = rel_pose_features(pose.unsqueeze(2), pose.unsqueeze(1))  # (B, A, A, 5): j seen from i
         r_a2a = self.rel_a2a(rel_in)
         order = torch.cumsum(torch.ones_like(agent_mask, dtype=torch.int64), dim=1)  # (B, A): 1..A
@@ -149,8 +206,10 @@ class BaselineForecaster(nn.Module):
         for lane_blk, agent_blk in zip(self.dec_lane, self.dec_agent, strict=True):
             x = lane_blk(x, l_pair, l_mask, self_attend=False)
             x = agent_blk(x, r_a2a, a_mask, self_attend=True)
-        local = self.head(x).view(B, K, A, io_spec.FUT_STEPS, 2).permute(0, 2, 1, 3, 4)
-        modes = to_scene(local, pose.view(B, A, 1, 1, 3))
+        local = self.head(x).view(B, K, A, io_spec.FUT_STEPS, 2)
+        if self.refine is not None:
+            local = self.refine(x, local, pose, lane_feat, lane_pose, lanes, lane_mask, r_a2a, a_mask)
+        modes = to_scene(local.permute(0, 2, 1, 3, 4), pose.view(B, A, 1, 1, 3))
         m = agent_mask.to(x.dtype).view(B, 1, A, 1)
         pooled = (x * m).sum(2) / m.sum(2).clamp(min=1.0)
         return modes, self.score(pooled).squeeze(-1)

@@ -33,7 +33,9 @@ class TrainConfig:
     ckpt_every: int = 200
     max_val_scenes: int = 0  # 0 = all
     final_weight: float = 1.0  # winner selection: joint ADE + final_weight * joint FDE (see loss.py)
+    final_reg_weight: float = 0.0  # extra Huber weight on the winner's last step (see loss.py)
     init_from: str = ""  # weights (and network config) of this checkpoint; fresh optimiser and schedule
+    train_only: str = ""  # train only parameters whose name starts with this (e.g. "refine."); "" = all
     model: BaselineConfig = field(default_factory=BaselineConfig)
 
 
@@ -51,6 +53,27 @@ LINEAGE_KEYS = ("epoch", "step", "train_seconds", "best_fde", "train_config")
 def lineage_of(ckpt: dict) -> list[dict]:
     """The runs a checkpoint descends from, oldest first, itself last (what --init-from started from)."""
     return [*ckpt.get("lineage", []), {k: ckpt.get(k) for k in LINEAGE_KEYS}]
+
+
+def load_initial_weights(model: BaselineForecaster, state: dict) -> None:
+    """Load a checkpoint's weights; only the refinement stage may be missing from it (then it starts at zero
+    offset, so the model starts exactly where the checkpoint was)."""
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    bad = [k for k in missing if not k.startswith("refine.")]
+    if bad or unexpected:
+        raise ValueError(f"--init-from weights do not fit the network: missing {bad[:5]}, unexpected {unexpected[:5]}")
+
+
+def trainable_parameters(model: BaselineForecaster, prefix: str) -> list[torch.nn.Parameter]:
+    """Parameters whose name starts with `prefix` ("" = all); the others are frozen (requires_grad False)."""
+    chosen = []
+    for name, p in model.named_parameters():
+        p.requires_grad_(name.startswith(prefix))
+        if p.requires_grad:
+            chosen.append(p)
+    if not chosen:
+        raise ValueError(f"--train-only {prefix!r} matches no parameter of the network")
+    return chosen
 
 
 def run_model(model: BaselineForecaster, batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor]:
@@ -83,9 +106,10 @@ class Trainer:
         self.lineage: list[dict] = []
         if cfg.init_from:
             init = torch.load(cfg.init_from, map_location="cpu", weights_only=False)
-            self.model.load_state_dict(init["state_dict"])
+            load_initial_weights(self.model, init["state_dict"])
             self.lineage = lineage_of(init)
-        self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        params = trainable_parameters(self.model, cfg.train_only)
+        self.opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
         self.total = cfg.epochs * steps_per_epoch
         self.sched = torch.optim.lr_scheduler.LambdaLR(
             self.opt, lambda s: lr_factor(s, self.total, cfg.warmup_steps)
@@ -141,7 +165,8 @@ class Trainer:
             modes, logits = run_model(self.model, batch)
             t = to_torch(batch)
             mask = t["fut_mask"] & t["agent_mask"][..., None]
-            loss, parts = joint_wta_loss(modes, logits, t["fut_xy"], mask, final_weight=self.cfg.final_weight)
+            loss, parts = joint_wta_loss(modes, logits, t["fut_xy"], mask, final_weight=self.cfg.final_weight,
+                                          final_reg_weight=self.cfg.final_reg_weight)
             self.opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.grad_clip)

@@ -124,3 +124,20 @@ def test_answer_does_not_depend_on_the_rest_of_the_batch(real_scenes):
         b, _ = run_model(model, mixed)
     n = real_scenes[0].num_agents
     np.testing.assert_allclose(b.numpy()[0, :n], a.numpy()[0], atol=1e-4)
+
+
+def test_final_reg_weight_adds_the_last_step_huber_of_the_winner():
+    """One agent, every step 0.5 m off in x except the last, 3 m off: Huber 0.125 per step, 2.5 at the end."""
+    T = io_spec.FUT_STEPS
+    gt = torch.zeros(1, 1, T, 2)
+    mask = torch.ones(1, 1, T, dtype=torch.bool)
+    modes = torch.full((1, 1, io_spec.NUM_MODES, T, 2), 50.0)
+    modes[0, 0, 0] = 0.0
+    modes[0, 0, 0, :, 0] = 0.5
+    modes[0, 0, 0, -1, 0] = 3.0
+    logits = torch.zeros(1, io_spec.NUM_MODES)
+    path = ((T - 1) * 0.125 + 2.5) / T
+    _, plain = joint_wta_loss(modes, logits, gt, mask, final_weight=1.0)
+    _, weighted = joint_wta_loss(modes, logits, gt, mask, final_weight=1.0, final_reg_weight=2.0)
+    assert plain["reg"] == pytest.approx(path, rel=1e-6)
+    assert weighted["reg"] == pytest.approx(path + 2.0 * 2.5, rel=1e-6)
