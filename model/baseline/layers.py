@@ -65,6 +65,26 @@ def pad_lanes(x: Tensor, k: int) -> Tensor:
     return torch.cat([x, torch.zeros_like(x[:, :1]).expand(-1, k, *x.shape[2:])], dim=1)
 
 
+def lane_pair_keys(ref: Tensor, lane_feat: Tensor, lane_pose: Tensor, lanes: Tensor, lane_mask: Tensor, k: int,
+                   radius: float, rel: nn.Module, null_lane: Tensor) -> tuple[Tensor, Tensor]:
+    """Keys of the k lanes nearest to each reference pose plus a learned null lane (always valid).
+
+    Args:
+        ref: (B, N, 3) reference poses, scene frame; lane_feat (B, L, D), lane_pose (B, L, 3), lanes (B, L, P, 2),
+        lane_mask (B, L); rel: relative-pose embedding 5 -> D; null_lane (D,).
+    Returns:
+        pair (B, N, k+1, D) = lane feature + rel(lane pose seen from ref); valid (B, N, k+1): a real lane within
+        `radius` metres, or the null lane.
+    """
+    idx, dist, valid = gather_topk_lanes(ref[..., :2], lanes, lane_mask, k)
+    b = torch.arange(lanes.shape[0], device=lanes.device).view(-1, 1, 1)
+    g_feat, g_pose = pad_lanes(lane_feat, k)[b, idx], pad_lanes(lane_pose, k)[b, idx]
+    pair = g_feat + rel(rel_pose_features(ref.unsqueeze(2), g_pose))
+    pair = torch.cat([pair, null_lane.expand(*pair.shape[:2], 1, -1)], dim=2)
+    valid = torch.cat([valid & (dist < radius), torch.ones_like(valid[..., :1])], dim=2)
+    return pair, valid
+
+
 class RelativeAttention(nn.Module):
     """Multi-head attention of queries in W worlds over keys made of a world-shared pair term and,
     optionally, a world-specific node term: key_ij = node_j (per world) + pair_ij (shared).

@@ -18,8 +18,7 @@ from model import io_spec
 from model.baseline.layers import (
     MLP,
     RelativeAttention,
-    gather_topk_lanes,
-    pad_lanes,
+    lane_pair_keys,
     rel_pose_features,
     to_local,
     to_scene,
@@ -137,12 +136,8 @@ class RefineStage(nn.Module):
         e_local = end_pose(local)  # (B, K, A, 3) agent frame
         e_xy = to_scene(e_local[..., :2], pose.unsqueeze(1))
         e = torch.cat([e_xy, (e_local[..., 2] + pose[..., 2].unsqueeze(1)).unsqueeze(-1)], dim=-1).view(B, K * A, 3)
-        idx, dist, valid = gather_topk_lanes(e[..., :2], lanes, lane_mask, self.topk)
-        b = torch.arange(B, device=lanes.device).view(-1, 1, 1)
-        g_feat, g_pose = pad_lanes(lane_feat, self.topk)[b, idx], pad_lanes(lane_pose, self.topk)[b, idx]
-        pair = g_feat + self.rel_l2e(rel_pose_features(e.unsqueeze(2), g_pose))  # (B, K*A, k, D)
-        pair = torch.cat([pair, self.null_lane.expand(B, K * A, 1, -1)], dim=2)
-        valid = torch.cat([valid & (dist < io_spec.BASELINE_END_LANE_RADIUS), torch.ones_like(valid[..., :1])], dim=2)
+        pair, valid = lane_pair_keys(e, lane_feat, lane_pose, lanes, lane_mask, self.topk,
+                                     io_spec.BASELINE_END_LANE_RADIUS, self.rel_l2e, self.null_lane)
         h = self.lane_blk(x.reshape(B, 1, K * A, -1), pair, valid, self_attend=False).view(B, K, A, -1)
         h = self.agent_blk(h, r_a2a, a_mask, self_attend=True)
         return local + self.head(h).view(B, K, A, T, 2)
@@ -180,13 +175,8 @@ class BaselineForecaster(nn.Module):
         """Top-k nearest lanes per agent plus a learned null lane: keys (B, A, k+1, D), mask (B, A, k+1);
         also every lane's feature (B, L, D) and pose (B, L, 3) for the refinement stage."""
         lane_feat, lane_pose = self.lane(lanes, lane_attr)
-        k = self.cfg.lane_topk
-        idx, dist, valid = gather_topk_lanes(pose[..., :2], lanes, lane_mask, k)
-        b = torch.arange(lanes.shape[0], device=lanes.device).view(-1, 1, 1)
-        x_l, g_pose = pad_lanes(lane_feat, k)[b, idx], pad_lanes(lane_pose, k)[b, idx]
-        pair = x_l + self.rel_l2a(rel_pose_features(pose.unsqueeze(2), g_pose))
-        pair = torch.cat([pair, self.null_lane.expand(*pair.shape[:2], 1, -1)], dim=2)
-        valid = torch.cat([valid & (dist < io_spec.SCENE_LANE_RADIUS), torch.ones_like(valid[..., :1])], dim=2)
+        pair, valid = lane_pair_keys(pose, lane_feat, lane_pose, lanes, lane_mask, self.cfg.lane_topk,
+                                     io_spec.SCENE_LANE_RADIUS, self.rel_l2a, self.null_lane)
         return pair, valid, lane_feat, lane_pose
 
     def forward(self, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask):
