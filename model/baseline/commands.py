@@ -28,7 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--init-from", type=Path, default=None,
                    help="start from this checkpoint's weights and network config (fresh optimiser and schedule)")
     p.add_argument("--refine-stage", action="store_true",
-                   help="add the end-point refinement stage to the network (zero offset at start; with --init-from)")
+                   help="add the end-point refinement stage to the network (its offset starts at zero, so "
+                        "--init-from weights are the exact starting point)")
     p.add_argument("--train-only", default="", help="train only parameters with this name prefix, e.g. 'refine.'")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt (wins over --init-from)")
     p.add_argument("--max-train-scenes", type=int, default=0, help="0 = all (for smoke runs)")
