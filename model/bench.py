@@ -29,11 +29,12 @@ def resize_agents(feeds: dict[str, np.ndarray], n: int) -> dict[str, np.ndarray]
     a = feeds["pose"].shape[1]
     reps = -(-n // a)
     out = dict(feeds)
-    for k in ("modes", "pose", "agent_mask"):
+    for k in ("modes", "hist_xy", "hist_mask", "pose", "agent_mask"):
         out[k] = np.concatenate([feeds[k]] * reps, axis=1)[:, :n].copy()
     shift = (np.arange(reps * a)[:n] // a).astype(np.float32) * SHIFT_M
     out["pose"][0, :, 0] += shift
     out["modes"][0, :, ..., 0] += shift[:, None, None]
+    out["hist_xy"][0, :, :, 0] += shift[:, None]
     return out
 
 
@@ -72,6 +73,8 @@ def refiner_feeds(scenes: list[Any], model_dir: str) -> list[dict[str, np.ndarra
     return [
         {
             "modes": m[None],
+            "hist_xy": s.hist_xy[None],
+            "hist_mask": s.hist_mask[None],
             "pose": s.pose[None],
             "agent_mask": np.ones((1, s.num_agents), bool),
             "lanes": s.lanes[None],

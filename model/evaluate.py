@@ -26,6 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--report", type=Path, required=True, help="metrics JSON to write")
     p.add_argument("--predictions", type=Path, default=None, help="also write per-agent predictions (.npz)")
     p.add_argument("--model-dir", type=Path, default=ARTIFACTS, help="baseline.onnx and refiner.onnx")
+    p.add_argument("--forecaster", choices=("baseline", "physics"), default="baseline",
+                   help="whose modes are refined: baseline.onnx, or the physics reference (then 'baseline' in the "
+                        "report holds the physics reference)")
+    p.add_argument("--no-history", action="store_true",
+                   help="the refiner sees only each agent's present pose, as for a Refine request without "
+                        "history_xy (the forecaster still reads the history)")
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--threads", type=int, default=2)
     p.set_defaults(func=main)
@@ -39,16 +45,22 @@ def main(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from model.data.dataset import SceneDataset, iter_batches
+    from model.data.scene import hide_history
     from model.data.split import all_recordings
     from model.metrics import Accumulator, score_batch
     from model.onnx_models import OnnxModel, baseline_modes, refined_modes
+    from model.physics import physics_modes
 
     start = time.time()
     recordings = all_recordings(args.data_root)
     if not recordings:
         raise SystemExit(f"{args.data_root}: no recordings (expected recorded_trackfiles/<LOCATION>/vehicle_tracks_*)")
     dataset = SceneDataset(args.cache_dir, recordings, data_root=args.data_root)
-    base = OnnxModel(args.model_dir / "baseline.onnx", io_spec.BASELINE_CONTRACT, args.threads)
+    base = (
+        OnnxModel(args.model_dir / "baseline.onnx", io_spec.BASELINE_CONTRACT, args.threads)
+        if args.forecaster == "baseline"
+        else None
+    )
     ref_path = args.model_dir / "refiner.onnx"
     ref = OnnxModel(ref_path, io_spec.REFINER_CONTRACT, args.threads) if ref_path.exists() else None
     acc_b, acc_r = Accumulator(), Accumulator()
@@ -56,9 +68,10 @@ def main(args: argparse.Namespace) -> int:
     first = 0
     batches = iter_batches(dataset, args.batch_size, shuffle=False)
     for batch in tqdm(batches, total=-(-len(dataset) // args.batch_size), desc="evaluate", unit="batch"):
-        modes = baseline_modes(base, batch)
+        modes = baseline_modes(base, batch) if base is not None else physics_modes(batch)
         score_batch(acc_b, modes, batch)
-        refined = refined_modes(ref, batch, modes) if ref is not None else None
+        seen = hide_history(batch, batch.agent_mask) if args.no_history else batch
+        refined = refined_modes(ref, seen, modes) if ref is not None else None
         if refined is not None:
             score_batch(acc_r, refined, batch)
         if args.predictions:
@@ -76,7 +89,12 @@ def main(args: argparse.Namespace) -> int:
         "baseline": _metric_keys(rb),
         "data_root": str(Path(args.data_root).resolve()),
         "recordings": len(recordings),
-        "models": {"baseline": str(base.path), "refiner": str(ref.path) if ref else None},
+        "forecaster": args.forecaster,
+        "refiner_history": "none" if args.no_history else "full",
+        "models": {
+            "baseline": str(base.path) if base else "physics reference",
+            "refiner": str(ref.path) if ref else None,
+        },
         "seconds": round(time.time() - start, 1),
     }
     if ref is not None:

@@ -50,6 +50,8 @@ BASELINE_END_LANE_TOPK: Final[int] = 8  # lanes the refinement stage gathers per
 BASELINE_END_LANE_RADIUS: Final[float] = 30.0  # metres; lanes the baseline's refinement stage reads per end point
 BRAID_EPS: Final[float] = 2.0  # metres, braid-topology threshold epsilon (about one vehicle width)
 REFINE_ITERS: Final[int] = 3  # iterations I
+CONTEXT_LANE_TOPK: Final[int] = 16  # lanes nearest each agent's present position read by the refiner's context
+CONTEXT_LANE_RADIUS: Final[float] = 30.0  # metres; of those, the ones with a point this close
 
 # --- service limits ----------------------------------------------------------------------------------
 MAX_AGENTS: Final[int] = 128  # per scene
@@ -94,14 +96,14 @@ _AGENTS = (
     TensorSpec("agent_mask", "bool", ("B", "A")),
 )
 
+_HISTORY = (
+    TensorSpec("hist_xy", "float32", ("B", "A", HIST_STEPS, 2)),  # oldest first, the last step is the present
+    TensorSpec("hist_mask", "bool", ("B", "A", HIST_STEPS)),  # only the present valid = history unknown
+)
+
 BASELINE_CONTRACT: Final[ModelContract] = ModelContract(
     name="baseline",
-    inputs=(
-        TensorSpec("hist_xy", "float32", ("B", "A", HIST_STEPS, 2)),
-        TensorSpec("hist_mask", "bool", ("B", "A", HIST_STEPS)),
-        *_AGENTS,
-        *_LANES,
-    ),
+    inputs=(*_HISTORY, *_AGENTS, *_LANES),
     outputs=(
         TensorSpec("modes", "float32", ("B", "A", NUM_MODES, FUT_STEPS, 2)),
         TensorSpec("mode_logits", "float32", ("B", NUM_MODES)),
@@ -112,6 +114,7 @@ REFINER_CONTRACT: Final[ModelContract] = ModelContract(
     name="refiner",
     inputs=(
         TensorSpec("modes", "float32", ("B", "A", NUM_MODES, FUT_STEPS, 2)),
+        *_HISTORY,
         *_AGENTS,
         *_LANES,
     ),

@@ -171,3 +171,8 @@ def evaluate_physics(batches: Iterable[SceneBatch], max_batches: int = 0) -> dic
     ratio = counts[0::2] / np.maximum(counts[1::2], 1)
     result.update(collision_rate=ratio[0], collision_rate_gt=ratio[1], offlane_rate=ratio[2])
     return {k: (float(v) if not isinstance(v, str) else v) for k, v in result.items()}
+
+
+def physics_modes(batch: SceneBatch) -> np.ndarray:
+    """(B, A, K, T, 2) float32 physics-reference modes of a collated batch, scene frame."""
+    return predict_physics(batch.hist_xy, batch.hist_mask, batch.pose).astype(np.float32)

@@ -111,13 +111,9 @@ def _agents(scene: pb.Scene, path: str, need_modes: bool, need_history: bool) ->
         flat = _packed(agents, "modes_xy", MODE_FLOATS, path, f"K*T*2 = {K}*{T}*2 for Refine")
         _check_values(flat, path, "modes_xy", T * 2)
         modes = flat.reshape(n, K, T, 2)
-    if need_history:
-        hist_xy, hist_mask = _history(agents, path, pose, required=True)
-    else:  # Refine: history is optional and unused by the refiner; only the present pose is kept
-        hist_xy = np.zeros((n, H, 2), np.float32)
-        hist_xy[:, -1] = pose[:, :2]
-        hist_mask = np.zeros((n, H), bool)
-        hist_mask[:, -1] = True
+    # Predict needs every agent's history; Refine reads it where sent (an agent without it gets only its present
+    # pose as history, which the refiner was trained to handle).
+    hist_xy, hist_mask = _history(agents, path, pose, required=need_history)
     return ids, pose, modes, hist_xy, hist_mask
 
 

@@ -80,8 +80,9 @@ def test_engine_refuses_a_model_that_breaks_the_contract(models, tmp_path):
     import torch
 
     class WrongOutput(torch.nn.Module):
-        def forward(self, modes, pose, agent_mask, lanes, lane_attr, lane_mask):  # noqa: ANN001
-            used = (pose.sum() + lanes.sum() + lane_attr.sum() + agent_mask.sum() + lane_mask.sum()) * 0.0
+        def forward(self, modes, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask):  # noqa: ANN001
+            used = hist_xy.sum() + hist_mask.sum() + pose.sum() + lanes.sum() + lane_attr.sum()
+            used = (used + agent_mask.sum() + lane_mask.sum()) * 0.0
             return modes[..., :1] + used
 
     bad = io_spec.ModelContract(

@@ -58,8 +58,8 @@ def test_export_refuses_a_module_that_ignores_inputs(tmp_path):
     import torch
 
     class IgnoresLanes(torch.nn.Module):
-        def forward(self, modes, pose, agent_mask, lanes, lane_attr, lane_mask):  # noqa: ANN001
-            return modes + pose.sum() * 0.0
+        def forward(self, modes, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask):  # noqa: ANN001
+            return modes + pose.sum() * 0.0 + hist_xy.sum() * 0.0 + hist_mask.float().sum() * 0.0
 
     c = io_spec.REFINER_CONTRACT
     with pytest.raises(ValueError, match="unused inputs"):

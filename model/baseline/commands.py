@@ -1,4 +1,4 @@
-"""`srefiner train-baseline` and `srefiner predict-cache`."""
+"""`srefiner train-baseline`, `average-baseline` and `predict-cache`."""
 
 from __future__ import annotations
 
@@ -11,11 +11,32 @@ from model.cli_args import add_data_args, take
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from model.baseline.train import TrainConfig
-
     p = sub.add_parser("train-baseline", help="train the joint baseline forecaster (resumable)")
     add_data_args(p)
     p.add_argument("--out", type=Path, default=Path("runs/baseline"), help="checkpoints and log.jsonl")
+    add_train_args(p)
+    p.set_defaults(func=train_main)
+
+    v = sub.add_parser("average-baseline", help="average the weights of a run's last epochs and validate them")
+    add_data_args(v)
+    v.add_argument("checkpoints", type=Path, nargs="+", help="epoch_E.pt files of one run")
+    v.add_argument("--meta-from", type=Path, required=True, help="checkpoint whose lineage and configs are kept")
+    v.add_argument("--out", type=Path, required=True)
+    v.add_argument("--threads", type=int, default=2)
+    v.set_defaults(func=average_main)
+
+    q = sub.add_parser("predict-cache", help="cache the baseline's K joint modes for every scene of both splits")
+    add_data_args(q)
+    q.add_argument("--checkpoint", type=Path, default=Path("artifacts/baseline.pt"))
+    q.add_argument("--pred-dir", type=Path, default=Path(".cache/predictions/baseline"))
+    q.add_argument("--threads", type=int, default=2)
+    q.set_defaults(func=predict_cache_main)
+
+
+def add_train_args(p: argparse.ArgumentParser) -> None:
+    """Optimisation and network options of one baseline run (`train-baseline`, each fold of `crossfit`)."""
+    from model.baseline.train import TrainConfig
+
     p.add_argument("--epochs", type=int, default=10)
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--lr", type=float, default=1e-3)
@@ -36,32 +57,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-val-scenes", type=int, default=0, help="0 = all")
     p.add_argument("--keep-epochs", type=int, default=5,
                    help="keep the weights of the last N epoch ends (OUT/epoch_E.pt) for `average-baseline`")
-    p.set_defaults(func=train_main)
-
-    v = sub.add_parser("average-baseline", help="average the weights of a run's last epochs and validate them")
-    add_data_args(v)
-    v.add_argument("checkpoints", type=Path, nargs="+", help="epoch_E.pt files of one run")
-    v.add_argument("--meta-from", type=Path, required=True, help="checkpoint whose lineage and configs are kept")
-    v.add_argument("--out", type=Path, required=True)
-    v.add_argument("--threads", type=int, default=2)
-    v.set_defaults(func=average_main)
-
-    q = sub.add_parser("predict-cache", help="cache the baseline's K joint modes for every scene of both splits")
-    add_data_args(q)
-    q.add_argument("--checkpoint", type=Path, default=Path("artifacts/baseline.pt"))
-    q.add_argument("--pred-dir", type=Path, default=Path(".cache/predictions/baseline"))
-    q.add_argument("--threads", type=int, default=2)
-    q.set_defaults(func=predict_cache_main)
 
 
 def train_main(args: argparse.Namespace) -> int:
-    from model.baseline.train import TrainConfig, Trainer, validate
-    from model.batching import batch_indices
-    from model.data.dataset import SceneDataset, iter_batches
     from model.data.split import train_recordings, val_recordings
 
-    train = take(SceneDataset(args.cache_dir, train_recordings(args.data_root), args.data_root), args.max_train_scenes)
-    val = take(SceneDataset(args.cache_dir, val_recordings(args.data_root), args.data_root), args.max_val_scenes)
+    fit_baseline(args, train_recordings(args.data_root), val_recordings(args.data_root), args.out)
+    return 0
+
+
+def train_config(args: argparse.Namespace):  # noqa: ANN201
+    """The baseline TrainConfig that the parsed `train-baseline` / `crossfit` options describe."""
+    from model.baseline.train import TrainConfig
+
     cfg = replace(TrainConfig(), epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, threads=args.threads,
                   warmup_steps=args.warmup_steps, final_weight=args.final_weight, train_only=args.train_only,
                   final_reg_weight=args.final_reg_weight)
@@ -69,8 +77,25 @@ def train_main(args: argparse.Namespace) -> int:
         cfg = replace(cfg, init_from=str(args.init_from), model=init_config(args.init_from))
     if args.refine_stage:
         cfg = replace(cfg, model=replace(cfg.model, refine_stage=True))
+    return cfg
+
+
+def fit_baseline(args: argparse.Namespace, train_recs: list[str], val_recs: list[str], out: Path) -> Path:
+    """Train (or resume with --resume) one baseline on `train_recs`, validated on `val_recs` after every epoch.
+
+    Returns the shippable checkpoint `out/baseline.pt` (the best epoch on `val_recs`); `out/last.pt` holds the
+    last epoch.
+    """
+    from model.baseline.network import slim_checkpoint
+    from model.baseline.train import Trainer, validate
+    from model.batching import batch_indices
+    from model.data.dataset import SceneDataset, iter_batches
+
+    train = take(SceneDataset(args.cache_dir, train_recs, args.data_root), args.max_train_scenes)
+    val = take(SceneDataset(args.cache_dir, val_recs, args.data_root), args.max_val_scenes)
+    cfg = train_config(args)
     steps = -(-len(train) // cfg.batch_size)
-    trainer = Trainer(cfg, args.out, steps)
+    trainer = Trainer(cfg, out, steps)
     if args.resume and trainer.resume():
         print(f"resumed at epoch {trainer.epoch} step {trainer.step}")
     print(f"train scenes {len(train)}, val scenes {len(val)}, {steps} steps/epoch")
@@ -86,15 +111,13 @@ def train_main(args: argparse.Namespace) -> int:
         print(json.dumps(record))
         if metrics["minJointFDE"] < trainer.best_fde:
             trainer.best_fde = metrics["minJointFDE"]
-            trainer.save("best", {"val_metrics": metrics, "val_recordings": list(val_recordings(args.data_root))})
+            trainer.save("best", {"val_metrics": metrics, "val_recordings": list(val_recs)})
         trainer.save("last")
         if trainer.epoch > cfg.epochs - args.keep_epochs:
-            trainer.save_weights(args.out / f"epoch_{trainer.epoch}.pt")
-    from model.baseline.network import slim_checkpoint
-
-    slim_checkpoint(args.out / "best.pt", args.out / "baseline.pt")
-    print(f"best val minJointFDE {trainer.best_fde:.3f}; shippable checkpoint {args.out / 'baseline.pt'}")
-    return 0
+            trainer.save_weights(out / f"epoch_{trainer.epoch}.pt")
+    slim_checkpoint(out / "best.pt", out / "baseline.pt")
+    print(f"best val minJointFDE {trainer.best_fde:.3f}; shippable checkpoint {out / 'baseline.pt'}")
+    return out / "baseline.pt"
 
 
 def average_main(args: argparse.Namespace) -> int:

@@ -23,6 +23,7 @@ from model.baseline.layers import (
     to_local,
     to_scene,
 )
+from model.nn.history import HistoryEncoder
 
 
 @dataclass(frozen=True)
@@ -54,22 +55,6 @@ class LaneEncoder(nn.Module):
         pose = torch.cat([centre, heading.unsqueeze(-1)], dim=-1)
         local = to_local(lanes, pose.unsqueeze(2))
         return self.mlp(torch.cat([local.flatten(2), lane_attr], dim=-1)), pose
-
-
-class HistoryEncoder(nn.Module):
-    """Observed states in the agent frame -> feature."""
-
-    def __init__(self, width: int) -> None:
-        super().__init__()
-        self.mlp = MLP(io_spec.HIST_STEPS * 5, width, width)
-
-    def forward(self, hist_xy: Tensor, hist_mask: Tensor, pose: Tensor) -> Tensor:
-        """hist_xy (B, A, H, 2) scene frame, hist_mask (B, A, H), pose (B, A, 3) -> (B, A, D)."""
-        m = hist_mask.unsqueeze(-1).to(hist_xy.dtype)
-        local = to_local(hist_xy, pose.unsqueeze(2)) * m
-        vel = (local[:, :, 1:] - local[:, :, :-1]) / io_spec.DT * m[:, :, 1:] * m[:, :, :-1]
-        vel = torch.cat([vel[:, :, :1] * 0, vel], dim=2)
-        return self.mlp(torch.cat([local, vel, m], dim=-1).flatten(2))
 
 
 class Block(nn.Module):

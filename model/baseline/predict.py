@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -14,19 +15,35 @@ from model.data.scene import collate
 from model.refiner.data import save_predictions
 
 
-@torch.no_grad()
 def cache_predictions(args: argparse.Namespace) -> None:
-    from model.data.dataset import SceneDataset
     from model.data.split import all_recordings
 
     torch.set_num_threads(args.threads)
-    model, _ = build_from_checkpoint(args.checkpoint)
-    for rec in tqdm(all_recordings(args.data_root), desc="predict-cache", unit="rec"):
+    predict_recordings(args.checkpoint, all_recordings(args.data_root), args, args.pred_dir)
+
+
+@torch.no_grad()
+def predict_recordings(
+    checkpoint: Path, recordings: list[str], args: argparse.Namespace, pred_dir: Path
+) -> dict[str, float]:
+    """Write `pred_dir/<recording>.npz` with the K joint modes of `checkpoint` for every scene of `recordings`.
+
+    Returns the minJoint* metrics of those modes over all the scenes.
+    """
+    from model.data.dataset import SceneDataset
+    from model.metrics import Accumulator, score_batch
+
+    model, _ = build_from_checkpoint(checkpoint)
+    acc = Accumulator()
+    for rec in tqdm(recordings, desc="predict-cache", unit="rec"):
         ds = SceneDataset(args.cache_dir, [rec], data_root=args.data_root)
         out: list[np.ndarray] = []
         windows = [ds.scene_id(j)[1] for j in range(len(ds))]
         for i in range(0, len(ds), 64):
             scenes = [ds[j] for j in range(i, min(i + 64, len(ds)))]
-            modes, _ = run_model(model, collate(scenes))
+            batch = collate(scenes)
+            modes, _ = run_model(model, batch)
+            score_batch(acc, modes.numpy(), batch)
             out.extend(modes[b, : s.num_agents].numpy() for b, s in enumerate(scenes))
-        save_predictions(args.pred_dir, rec, out, windows)
+        save_predictions(pred_dir, rec, out, windows)
+    return acc.result()

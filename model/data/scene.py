@@ -7,7 +7,7 @@ with boolean masks. All coordinates are in the scene frame: map x/y minus `origi
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -119,3 +119,12 @@ def collate(scenes: Sequence[Scene], min_agents: int = 1, min_lanes: int = 1) ->
         lane_mask=valid_mask([s.num_lanes for s in scenes], l_max),
         origin=np.stack([s.origin for s in scenes]).astype(np.float64),
     )
+
+
+def hide_history(batch: SceneBatch, hide: np.ndarray) -> SceneBatch:
+    """A copy of `batch` where the agents marked in `hide` (B, A) bool keep only their present step as history:
+    what a Refine request without `history_xy` looks like to the network."""
+    mask = batch.hist_mask.copy()
+    mask[hide, :-1] = False
+    xy = np.where(mask[..., None], batch.hist_xy, 0.0).astype(np.float32)
+    return replace(batch, hist_xy=xy, hist_mask=mask)

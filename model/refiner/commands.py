@@ -25,6 +25,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fallback-modes", choices=("none", "physics", "gt_noise"))
     p.add_argument("--num-threads", type=int)
     p.add_argument("--resume", action="store_true", help="continue from <out>/last.pt if it exists")
+    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=JSON",
+                   help="override any TrainConfig or RefinerConfig key, e.g. --set context=false --set dim=128")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -40,6 +42,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     a.set_defaults(func=ablations_cli)
 
 
+def _settings(items: list[str]) -> dict[str, object]:
+    """["context=false", "dim=128"] -> {"context": False, "dim": 128} (values are JSON; bare words are strings)."""
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
 def _overrides(args: argparse.Namespace) -> dict[str, object]:
     keys = (
         "epochs",
@@ -52,7 +68,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, object]:
         "fallback_modes",
         "num_threads",
     )
-    return {k: getattr(args, k) for k in keys}
+    return {**_settings(args.settings), **{k: getattr(args, k) for k in keys if getattr(args, k) is not None}}
 
 
 def train_cli(args: argparse.Namespace) -> int:

@@ -37,6 +37,10 @@ class RefinerConfig:
     preselect_stride: int = 10  # waypoint subsampling for the cheap lane pre-selection
     num_freqs: int = 6
     shared_iterations: bool = True  # one attention stack for all iterations (as the official code)
+    layers_per_iter: int = 1  # T-T then T-L attention layers per iteration
+    context: bool = False  # F0 also reads the scene: history, neighbours, lanes (model/refiner/context.py)
+    context_lanes: int = io_spec.CONTEXT_LANE_TOPK
+    context_lane_radius: float = io_spec.CONTEXT_LANE_RADIUS
     detach_topology: bool = True  # topology features from stop_grad(Y_{l-1}) (as the official code)
     modes: int = io_spec.NUM_MODES
     fut_steps: int = io_spec.FUT_STEPS
@@ -47,6 +51,8 @@ class RefinerConfig:
     def __post_init__(self) -> None:
         if self.topology not in TOPOLOGIES:
             raise ValueError(f"topology must be one of {TOPOLOGIES}, got {self.topology!r}")
+        if self.layers_per_iter < 1:
+            raise ValueError(f"layers_per_iter must be >= 1, got {self.layers_per_iter}")
 
 
 @dataclass(frozen=True)
@@ -80,6 +86,12 @@ class TrainConfig:
     augment_prob: float = 0.0
     augment_speed_std: float = 0.08
     augment_heading_std: float = 0.05
+    # Per real agent, the probability that its observed history is hidden (only the present step kept) in a
+    # training batch, so that requests without history are refined as well (validation keeps all history).
+    history_dropout: float = 0.0
+    # Extra Huber weight on the winner's last step (the end point that minJointFDE scores), and the winner
+    # selection by joint ADE + this weight x joint FDE (0 = ADE alone, the paper's loss).
+    final_weight: float = 0.0
 
 
 def _build(cls: type, values: dict[str, Any]) -> Any:
@@ -96,6 +108,9 @@ def load_config(path: str | Path, **overrides: Any) -> TrainConfig:
     model = _build(RefinerConfig, raw.pop("model", {}))
     cfg: TrainConfig = _build(TrainConfig, {**raw, "model": model})
     model_keys = {f.name for f in fields(RefinerConfig)}
+    unknown = set(overrides) - model_keys - {f.name for f in fields(TrainConfig)}
+    if unknown:
+        raise ValueError(f"unknown TrainConfig/RefinerConfig keys: {sorted(unknown)}")
     top = {k: v for k, v in overrides.items() if v is not None and k not in model_keys}
     sub = {k: v for k, v in overrides.items() if v is not None and k in model_keys}
     return replace(cfg, **top, model=replace(cfg.model, **sub))

@@ -7,11 +7,14 @@ import torch.nn.functional as F
 from torch import Tensor
 
 
-def joint_best_world(pred: Tensor, gt: Tensor, fut_mask: Tensor, scored: Tensor) -> Tensor:
-    """Index of the world with the lowest mean ADE over the scored agents.
+def joint_best_world(
+    pred: Tensor, gt: Tensor, fut_mask: Tensor, scored: Tensor, final_weight: float = 0.0
+) -> Tensor:
+    """Index of the world with the lowest mean (ADE + final_weight x FDE) over the scored agents.
 
     Args:
         pred: (B, A, K, T, 2); gt: (B, A, T, 2); fut_mask: (B, A, T) bool; scored: (B, A) bool.
+        final_weight: weight of the error at the last step (scored agents have every future step).
 
     Returns:
         (B,) int64 best mode k per scene (0 for scenes without a scored agent).
@@ -19,6 +22,8 @@ def joint_best_world(pred: Tensor, gt: Tensor, fut_mask: Tensor, scored: Tensor)
     err = torch.linalg.vector_norm(pred - gt.unsqueeze(2), dim=-1)  # (B, A, K, T)
     m = fut_mask.unsqueeze(2).to(err.dtype)
     ade = (err * m).sum(-1) / m.sum(-1).clamp_min(1.0)  # (B, A, K)
+    if final_weight:
+        ade = ade + final_weight * err[..., -1] * m[..., -1]
     w = (scored & fut_mask.any(-1)).unsqueeze(-1).to(err.dtype)
     joint = (ade * w).sum(1) / w.sum(1).clamp_min(1.0)  # (B, K)
     return joint.argmin(-1)
@@ -32,6 +37,7 @@ def refinement_loss(
     scored: Tensor,
     beta: float = 1.0,
     regress_scored_only: bool = False,
+    final_weight: float = 0.0,
 ) -> Tensor:
     """L = 1/I sum_l mean Huber(Y_{l, k_l} - Y_gt), k_l the best joint world of iteration l.
 
@@ -41,6 +47,8 @@ def refinement_loss(
         beta: Huber (smooth L1) transition, metres.
         regress_scored_only: regress only the scored agents (the official code's effective behaviour);
             default regresses every real agent on its observed future steps.
+        final_weight: w >= 0; the winner minimises joint ADE + w x joint FDE and its last step's Huber loss is
+            added w times more (0 = the paper's loss).
 
     Returns:
         scalar loss (mean over regressed agent-steps and both coordinates, then over iterations).
@@ -50,9 +58,13 @@ def refinement_loss(
     denom = (2.0 * step_mask.sum()).clamp_min(1.0)
     losses = []
     for pred in outputs:
-        k = joint_best_world(pred.detach(), gt, fut_mask, scored & agent_mask)
+        k = joint_best_world(pred.detach(), gt, fut_mask, scored & agent_mask, final_weight)
         idx = k[:, None, None, None, None].expand(-1, pred.shape[1], 1, *pred.shape[3:])
         best = torch.gather(pred, 2, idx).squeeze(2)  # (B, A, T, 2)
         huber = F.smooth_l1_loss(best, gt, reduction="none", beta=beta)
-        losses.append((huber * step_mask).sum() / denom)
+        loss = (huber * step_mask).sum() / denom
+        if final_weight:
+            last = step_mask[:, :, -1]  # (B, A, 1)
+            loss = loss + final_weight * (huber[:, :, -1] * last).sum() / (2.0 * last.sum()).clamp_min(1.0)
+        losses.append(loss)
     return torch.stack(losses).mean()

@@ -5,8 +5,13 @@ topology), lambda / tl (trajectory-lane topology), "local" = frame of the trajec
 present position, x-axis = present heading). Only local-frame quantities enter the network; outputs are
 local-frame deltas rotated back, so the refiner is equivariant to rotations and translations of the scene.
 
-Tensor contract (`model.io_spec.REFINER_CONTRACT`): modes (B, A, K, T, 2) scene frame, pose (B, A, 3),
-agent_mask (B, A), lanes (B, L, P, 2) scene frame, lane_attr (B, L, C), lane_mask (B, L).
+Tensor contract (`model.io_spec.REFINER_CONTRACT`): modes (B, A, K, T, 2) scene frame, hist_xy (B, A, H, 2)
+scene frame, hist_mask (B, A, H) (only the present valid = history unknown), pose (B, A, 3), agent_mask (B, A),
+lanes (B, L, P, 2) scene frame, lane_attr (B, L, C), lane_mask (B, L).
+
+F0 = fuse(MLP(PE(Y0)), context) with `cfg.context` (`model.refiner.context.SceneContext`: observed history,
+neighbours and nearby lanes at the present), else MLP(PE(Y0)) alone (the "no context" ablation, which ignores
+the history inputs and therefore cannot be exported under the contract).
 """
 
 from __future__ import annotations
@@ -23,15 +28,17 @@ from model.nn.embedding import MLP, FourierEmbedding
 from model.nn.geometry import rotate, rotate_inv, rotation
 from model.refiner import topology as topo
 from model.refiner.config import RefinerConfig, refiner_config_from_dict
+from model.refiner.context import SceneContext
 
 
 class _Stage(nn.Module):
-    """One SoftBraidAttn step: trajectory-trajectory then trajectory-lane attention."""
+    """One SoftBraidAttn step: `layers_per_iter` x (trajectory-trajectory then trajectory-lane attention)."""
 
     def __init__(self, cfg: RefinerConfig) -> None:
         super().__init__()
-        self.tt = NeighbourAttention(cfg.dim, cfg.heads, cfg.dropout)
-        self.tl = NeighbourAttention(cfg.dim, cfg.heads, cfg.dropout)
+        n = cfg.layers_per_iter
+        self.tt = nn.ModuleList(NeighbourAttention(cfg.dim, cfg.heads, cfg.dropout) for _ in range(n))
+        self.tl = nn.ModuleList(NeighbourAttention(cfg.dim, cfg.heads, cfg.dropout) for _ in range(n))
 
 
 class SRefiner(nn.Module):
@@ -43,6 +50,15 @@ class SRefiner(nn.Module):
         d, t = cfg.dim, cfg.fut_steps
         self.pe = FourierEmbedding(cfg.num_freqs)
         self.traj_enc = MLP((t * 2 * self.pe.expansion, 2 * d, d))
+        self.context = (
+            SceneContext(
+                d, cfg.heads, cfg.dropout, cfg.tt_radius, cfg.context_lanes, cfg.context_lane_radius,
+                cfg.lane_points, cfg.lane_attr_dim,
+            )
+            if cfg.context
+            else None
+        )
+        self.fuse = MLP((2 * d, 2 * d, d)) if cfg.context else None
         tt_in = (
             topo.TT_FEATURES
             if cfg.topology in ("softbraid_tt", "full_static", "full")
@@ -71,6 +87,8 @@ class SRefiner(nn.Module):
     def forward(
         self,
         modes: Tensor,
+        hist_xy: Tensor,
+        hist_mask: Tensor,
         pose: Tensor,
         agent_mask: Tensor,
         lanes: Tensor,
@@ -84,6 +102,9 @@ class SRefiner(nn.Module):
         rot_y = rot[:, :, None, None]  # (B, A, 1, 1, 2, 2)
         y = rotate_inv(modes - origin[:, :, None, None], rot_y)  # local frame
         feat = self.traj_enc(self.pe(y.flatten(-2)))  # (B, A, K, D)
+        if self.context is not None and self.fuse is not None:
+            ctx = self.context(hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask)
+            feat = self.fuse(torch.cat([feat, ctx.unsqueeze(2).expand_as(feat)], -1))
         pose_edge = topo.relative_pose(origin, rot) if not self._tt_soft else None
         keys: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
         outs = []
@@ -101,8 +122,8 @@ class SRefiner(nn.Module):
     def _pad_lanes(
         self, lanes: Tensor, lane_attr: Tensor, lane_mask: Tensor
     ) -> tuple[Tensor, Tensor, Tensor]:
-        """Append `lane_topk` masked dummy lanes so top-k is defined for any L >= 0 (static k in ONNX)."""
-        k = self.cfg.lane_topk
+        """Append max(top-k) masked dummy lanes so every top-k is defined for any L >= 0 (static k in ONNX)."""
+        k = max(self.cfg.lane_topk, self.cfg.context_lanes if self.cfg.context else 0)
         pad = lambda x: torch.cat([x, torch.zeros_like(x[:, :1]).expand(-1, k, *x.shape[2:])], 1)  # noqa: E731
         return (
             pad(lanes),
@@ -164,10 +185,12 @@ class SRefiner(nn.Module):
     def _attend(
         stage: _Stage, feat: Tensor, tt_edge: Tensor, tt_mask: Tensor, tl_kv: Tensor, tl_mask: Tensor
     ) -> Tensor:
-        """feat (B, A, K, D) -> (B, A, K, D): T-T attention within each mode, then T-L attention."""
-        f = feat.transpose(1, 2)  # (B, K, A, D)
-        f = stage.tt(f, f.unsqueeze(2) + tt_edge, tt_mask)  # keys F_j + phi(sigma(i <- j))
-        return stage.tl(f.transpose(1, 2), tl_kv, tl_mask)
+        """feat (B, A, K, D) -> (B, A, K, D): per layer, T-T attention within each mode, then T-L attention."""
+        for tt, tl in zip(stage.tt, stage.tl, strict=True):
+            f = feat.transpose(1, 2)  # (B, K, A, D)
+            f = tt(f, f.unsqueeze(2) + tt_edge, tt_mask)  # keys F_j + phi(sigma(i <- j))
+            feat = tl(f.transpose(1, 2), tl_kv, tl_mask)
+        return feat
 
 
 class ExportWrapper(nn.Module):
@@ -180,13 +203,15 @@ class ExportWrapper(nn.Module):
     def forward(
         self,
         modes: Tensor,
+        hist_xy: Tensor,
+        hist_mask: Tensor,
         pose: Tensor,
         agent_mask: Tensor,
         lanes: Tensor,
         lane_attr: Tensor,
         lane_mask: Tensor,
     ) -> Tensor:
-        return self.model(modes, pose, agent_mask, lanes, lane_attr, lane_mask)[-1]
+        return self.model(modes, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask)[-1]
 
 
 def build_from_checkpoint(path: str | Path) -> tuple[ExportWrapper, dict[str, Any]]:

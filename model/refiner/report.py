@@ -27,6 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pred-dir", type=Path, default=Path(".cache/predictions/baseline"))
     p.add_argument("--forecaster", choices=("baseline", "physics"), default="baseline",
                    help="input modes: cached baseline predictions or the physics reference")
+    p.add_argument("--no-history", action="store_true",
+                   help="the refiner sees only each agent's present pose (a Refine request without history_xy)")
     p.add_argument("--max-val-scenes", type=int, default=0, help="0 = every validation scene")
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--threads", type=int, default=2)
@@ -70,9 +72,9 @@ def main(args: argparse.Namespace) -> int:
 
     from model.batching import subset_indices
     from model.data.dataset import SceneDataset
-    from model.data.scene import collate
+    from model.data.scene import collate, hide_history
     from model.data.split import val_recordings
-    from model.physics import predict_physics
+    from model.physics import physics_modes
     from model.refiner.data import Predictions
     from model.refiner.network import build_from_checkpoint
     from model.torch_batch import REFINER_INPUTS
@@ -91,9 +93,10 @@ def main(args: argparse.Namespace) -> int:
         if preds is not None:
             modes = preds.batch([ds.scene_id(int(j)) for j in idx], batch.pose.shape[1])
         else:
-            modes = predict_physics(batch.hist_xy, batch.hist_mask, batch.pose).astype(np.float32)
+            modes = physics_modes(batch)
         inputs.update(modes, batch)
-        feeds = {**{k: torch.from_numpy(v) for k, v in batch.as_dict().items()}, "modes": torch.from_numpy(modes)}
+        seen = hide_history(batch, batch.agent_mask) if args.no_history else batch
+        feeds = {**{k: torch.from_numpy(v) for k, v in seen.as_dict().items()}, "modes": torch.from_numpy(modes)}
         with torch.no_grad():
             for name, model in models.items():
                 refined[name].update(model(*(feeds[n] for n in REFINER_INPUTS)).numpy(), batch)
@@ -103,7 +106,8 @@ def main(args: argparse.Namespace) -> int:
         r = s.result()
         r["fde_change"] = r["minJointFDE"] / base["minJointFDE"] - 1.0
         rows[name] = r
-    report = {"forecaster": args.forecaster, "val_recordings": recs, "seconds": round(time.time() - start, 1),
+    report = {"forecaster": args.forecaster, "refiner_history": "none" if args.no_history else "full",
+              "val_recordings": recs, "seconds": round(time.time() - start, 1),
               "rows": rows}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")

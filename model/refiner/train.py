@@ -30,14 +30,15 @@ from model.batching import batch_indices, subset_indices
 from model.data import split
 from model.data.dataset import SceneDataset
 from model.data.interaction import default_data_root
-from model.data.scene import SceneBatch, collate
+from model.data.scene import SceneBatch, collate, hide_history
 from model.physics import predict_physics
 from model.refiner.config import TrainConfig, config_to_dict
 from model.refiner.data import Predictions, gt_noise_modes, perturb_modes
 from model.refiner.loss import refinement_loss
 from model.refiner.network import SRefiner
+from model.torch_batch import REFINER_INPUTS
 
-INPUTS = ("modes", "pose", "agent_mask", "lanes", "lane_attr", "lane_mask")
+INPUTS = REFINER_INPUTS  # the ONNX contract's input names, in order
 
 
 @dataclass(frozen=True)
@@ -200,6 +201,9 @@ class Trainer:
         for b in idx:
             ids = [ds.scene_id(int(i)) for i in b]
             batch = collate([ds[int(i)] for i in b])
+            if augment and self.cfg.history_dropout > 0:
+                hide = self.modes.rng.random(batch.agent_mask.shape) < self.cfg.history_dropout
+                batch = hide_history(batch, hide)
             yield batch, self.modes(batch, ids, augment)
 
     def train_epoch(self) -> dict[str, float]:
@@ -221,6 +225,7 @@ class Trainer:
                 x["scored"],
                 cfg.huber_beta,
                 cfg.regress == "scored",
+                cfg.final_weight,
             )
             self.opt.zero_grad(set_to_none=True)
             loss.backward()

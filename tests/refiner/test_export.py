@@ -1,4 +1,5 @@
-"""ONNX export of the ExportWrapper; onnxruntime matches torch at two agent and lane counts."""
+"""ONNX export of the scene-aware ExportWrapper; onnxruntime matches torch at unseen agent and lane counts, with
+and without history."""
 
 from __future__ import annotations
 
@@ -21,7 +22,8 @@ NAMES_OUT = [t.name for t in io_spec.REFINER_CONTRACT.outputs]
 @pytest.fixture(scope="module", params=["full", "braid"])
 def exported(request, tmp_path_factory, real_scenes, inputs_of):
     torch.manual_seed(0)
-    wrapper = ExportWrapper(SRefiner(RefinerConfig(topology=request.param))).eval()
+    cfg = RefinerConfig(topology=request.param, context=True, heads=8, layers_per_iter=2, shared_iterations=False)
+    wrapper = ExportWrapper(SRefiner(cfg)).eval()
     x = inputs_of(real_scenes[:2])
     path = tmp_path_factory.mktemp("onnx") / "refiner.onnx"
     with torch.no_grad(), warnings.catch_warnings():
@@ -45,13 +47,19 @@ def test_contract_names(exported):
     assert [o.name for o in sess.get_outputs()] == NAMES_OUT
 
 
-@pytest.mark.parametrize("pick", [slice(2, 5), slice(5, 6)], ids=["3-scenes", "1-scene"])
-def test_onnxruntime_matches_torch(exported, real_scenes, inputs_of, pick):
+@pytest.mark.parametrize(
+    ("pick", "history"),
+    [(slice(2, 5), True), (slice(5, 6), True), (slice(2, 5), False)],
+    ids=["3-scenes", "1-scene-padded", "3-scenes-no-history"],
+)
+def test_onnxruntime_matches_torch(exported, real_scenes, inputs_of, pick, history):
     wrapper, sess = exported
-    x = inputs_of(real_scenes[pick])
+    x = dict(inputs_of(real_scenes[pick]))
+    if not history:  # a Refine request without history_xy: only the present step is valid
+        x["hist_mask"] = torch.zeros_like(x["hist_mask"])
+        x["hist_mask"][..., -1] = x["agent_mask"]
     if pick.start == 5:  # grow the agent and lane axes with padding beyond anything seen at export
-        x = dict(x)
-        for k in ("modes", "pose", "agent_mask"):
+        for k in ("modes", "hist_xy", "hist_mask", "pose", "agent_mask"):
             x[k] = torch.cat([x[k], torch.zeros(1, 3, *x[k].shape[2:], dtype=x[k].dtype)], 1)
         for k in ("lanes", "lane_attr", "lane_mask"):
             x[k] = torch.cat([x[k], torch.zeros(1, 40, *x[k].shape[2:], dtype=x[k].dtype)], 1)

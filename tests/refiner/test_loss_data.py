@@ -45,6 +45,38 @@ def test_loss_is_huber_of_each_iterations_best_world_averaged():
     assert loss.item() == pytest.approx((huber1 + huber2) / 2, rel=1e-6)
 
 
+def test_final_weight_selects_by_ade_plus_fde_and_adds_the_last_step_huber():
+    gt, fut_mask, agent_mask, scored = _scene()
+    pred = gt[:, :, None].repeat(1, 1, 2, 1, 1)
+    pred[0, :2, 0, :3, 1] += 0.8  # world 0: 0.8 m off on steps 0-2, exact end: ADE 0.6, FDE 0
+    pred[0, :2, 1, 3, 1] += 2.0  # world 1: exact but the end 2 m off: ADE 0.5, FDE 2
+    assert joint_best_world(pred, gt, fut_mask, scored).tolist() == [1]
+    assert joint_best_world(pred, gt, fut_mask, scored, final_weight=1.0).tolist() == [0]
+    huber = 0.5 * 0.8**2  # beta 1, |error| 0.8 on y at 3 of 4 steps, 0 at the end
+    path = 3 * huber / (4 * 2)
+    loss = refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, beta=1.0, final_weight=1.0)
+    assert loss.item() == pytest.approx(path, rel=1e-6)  # world 0's last step is exact: nothing added
+    pred[0, :2, 0, 3, 0] += 0.4  # now world 0's end is 0.4 m off in x (ADE 0.7, FDE 0.4: still chosen)
+    huber_end = 0.5 * 0.4**2
+    loss = refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, beta=1.0, final_weight=2.0)
+    assert loss.item() == pytest.approx(path + huber_end / 8 + 2.0 * huber_end / 2, rel=1e-6)
+
+
+def test_hide_history_keeps_the_present_and_hides_whole_agents(real_scenes):
+    from model.data.scene import collate, hide_history
+
+    batch = collate(real_scenes[:3])
+    out = hide_history(batch, np.random.default_rng(0).random(batch.agent_mask.shape) < 0.5)
+    hidden = ~out.hist_mask[..., :-1].any(-1) & batch.hist_mask[..., :-1].any(-1)
+    assert 0 < hidden.sum() < batch.agent_mask.sum()  # some agents, not all
+    np.testing.assert_array_equal(out.hist_mask[..., -1], batch.hist_mask[..., -1])
+    kept = ~hidden
+    np.testing.assert_array_equal(out.hist_mask[kept], batch.hist_mask[kept])
+    assert not out.hist_xy[..., :-1, :][hidden].any()
+    np.testing.assert_array_equal(out.pose, batch.pose)
+    assert hide_history(batch, np.zeros_like(batch.agent_mask)).hist_mask.sum() == batch.hist_mask.sum()
+
+
 def test_masked_future_steps_are_not_regressed():
     gt, fut_mask, agent_mask, scored = _scene()
     pred = gt[:, :, None].repeat(1, 1, 1, 1, 1)

@@ -26,7 +26,7 @@ def _model(topology: str = "full", **kw) -> SRefiner:
 def _pad(x: dict[str, torch.Tensor], agents: int, lanes: int) -> dict[str, torch.Tensor]:
     """Append padded (zero, masked) agents and lanes."""
     out = dict(x)
-    for k in ("modes", "pose", "agent_mask"):
+    for k in ("modes", "hist_xy", "hist_mask", "pose", "agent_mask"):
         out[k] = torch.cat([x[k], torch.zeros(x[k].shape[0], agents, *x[k].shape[2:], dtype=x[k].dtype)], 1)
     for k in ("lanes", "lane_attr", "lane_mask"):
         out[k] = torch.cat([x[k], torch.zeros(x[k].shape[0], lanes, *x[k].shape[2:], dtype=x[k].dtype)], 1)
@@ -42,9 +42,9 @@ def test_output_shape_and_first_iteration_is_a_refinement(real_inputs):
     assert (out[0] - x["modes"]).abs().amax() > 0  # the refiner actually moves the modes
 
 
-@pytest.mark.parametrize("topology", TOPOLOGIES)
-def test_padded_agents_and_lanes_do_not_change_real_outputs(real_inputs, topology):
-    model = _model(topology)
+@pytest.mark.parametrize(("topology", "context"), [*((t, False) for t in TOPOLOGIES), ("full", True)])
+def test_padded_agents_and_lanes_do_not_change_real_outputs(real_inputs, topology, context):
+    model = _model(topology, context=context)
     x = real_inputs
     with torch.no_grad():
         ref = model(*model_args(x))
@@ -55,15 +55,15 @@ def test_padded_agents_and_lanes_do_not_change_real_outputs(real_inputs, topolog
     assert torch.isfinite(got).all()
 
 
-@pytest.mark.parametrize("topology", ["full", "braid"])
-def test_rotating_and_translating_the_scene_rotates_and_translates_the_result(real_inputs, topology):
-    model = _model(topology)
+@pytest.mark.parametrize(("topology", "context"), [("full", False), ("braid", False), ("full", True)])
+def test_rotating_and_translating_the_scene_rotates_and_translates_the_result(real_inputs, topology, context):
+    model = _model(topology, context=context)
     x = real_inputs
     phi, shift = 1.1, torch.tensor([37.0, -21.0])
     r = rotation(torch.tensor(phi))
     moved = dict(x)
     move = lambda p: rotate(p, r) + shift  # noqa: E731
-    moved["modes"], moved["lanes"] = move(x["modes"]), move(x["lanes"])
+    moved["modes"], moved["lanes"], moved["hist_xy"] = move(x["modes"]), move(x["lanes"]), move(x["hist_xy"])
     moved["pose"] = torch.cat([move(x["pose"][..., :2]), x["pose"][..., 2:] + phi], -1)
     with torch.no_grad():
         ref, got = model(*model_args(x))[-1], model(*model_args(moved))[-1]
@@ -110,3 +110,38 @@ def test_overfits_a_few_real_scenes(real_scenes, inputs_of):
         losses.append(loss.item())
     assert math.isfinite(losses[-1])
     assert losses[-1] < 0.5 * losses[0], losses[::10]
+
+
+def _without_history(x: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """Only the present step valid (what a Refine request without history_xy becomes), garbage elsewhere."""
+    out = dict(x)
+    out["hist_mask"] = torch.zeros_like(x["hist_mask"])
+    out["hist_mask"][..., -1] = x["agent_mask"]
+    out["hist_xy"] = torch.where(out["hist_mask"][..., None], x["hist_xy"], torch.full_like(x["hist_xy"], 1e4))
+    return out
+
+
+def test_context_refiner_reads_history_and_ignores_masked_steps(real_inputs):
+    model = _model(context=True, heads=8, layers_per_iter=2, shared_iterations=False)
+    x = real_inputs
+    no_hist = _without_history(x)
+    zeroed = dict(no_hist, hist_xy=torch.where(no_hist["hist_mask"][..., None], x["hist_xy"], 0.0))
+    with torch.no_grad():
+        full, blind, blind_zero = (model(*model_args(v))[-1] for v in (x, no_hist, zeroed))
+    m = x["agent_mask"]
+    assert torch.isfinite(blind).all()
+    torch.testing.assert_close(blind[m], blind_zero[m], atol=1e-5, rtol=0)  # masked steps are never read
+    assert (full[m] - blind[m]).abs().amax() > 1e-4  # the history does change the refinement
+
+
+def test_context_free_refiner_ignores_history(real_inputs):
+    model = _model()
+    x = real_inputs
+    with torch.no_grad():
+        a, b = model(*model_args(x))[-1], model(*model_args(_without_history(x)))[-1]
+    torch.testing.assert_close(a, b, atol=0, rtol=0)
+
+
+def test_layers_per_iteration_must_be_positive():
+    with pytest.raises(ValueError, match="layers_per_iter"):
+        RefinerConfig(layers_per_iter=0)

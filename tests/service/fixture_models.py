@@ -1,6 +1,8 @@
 """Tiny contract-shaped torch modules exported to ONNX for tests only (never shipped).
 
-TinyRefiner: identity plus a small MLP delta on each point; TinyBaseline: constant velocity from the last
+TinyRefiner: identity plus a small MLP delta on each point, plus 0.01 x the sum of the valid history steps'
+offsets from the present (zero for a present-only history, so history reaching the model is observable);
+TinyBaseline: constant velocity from the last
 two observed points with a lateral spread per mode. `nan_above` makes the refiner emit NaN for every
 agent of a scene whose first agent has x > nan_above (to test INTERNAL on non-finite output).
 """
@@ -25,13 +27,14 @@ class TinyRefiner(nn.Module):
         self.mlp = nn.Sequential(nn.Linear(2 + 3, 16), nn.Tanh(), nn.Linear(16, 2))
         self.nan_above = nan_above
 
-    def forward(self, modes, pose, agent_mask, lanes, lane_attr, lane_mask):  # noqa: ANN001
+    def forward(self, modes, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask):  # noqa: ANN001
+        hist = ((hist_xy - pose[:, :, None, :2]) * hist_mask[..., None].float()).sum(2)  # (B, A, 2)
         rel = modes - pose[:, :, None, None, :2]
         feat = torch.cat([rel * 0.01, pose[:, :, None, None, :].expand(*modes.shape[:-1], 3) * 0.01], -1)
         lane_term = (
             lanes.sum((1, 2, 3)) * 0.0 + lane_attr.sum((1, 2)) * 0.0 + lane_mask.float().sum(1) * 0.0
         )[:, None, None, None, None]
-        out = modes + 0.1 * self.mlp(feat) + lane_term
+        out = modes + 0.1 * self.mlp(feat) + lane_term + 0.01 * hist[:, :, None, None, :]
         out = out * agent_mask[:, :, None, None, None].float()
         if self.nan_above is not None:
             bad = (pose[:, :1, 0] > self.nan_above)[:, :, None, None, None]

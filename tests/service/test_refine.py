@@ -52,6 +52,8 @@ def test_refine_round_trip_equals_onnxruntime(server, model_dir, real_scenes):
         np.testing.assert_array_equal(got["ids"], s.track_ids)
         feeds = {
             "modes": mo[None],
+            "hist_xy": s.hist_xy[None],
+            "hist_mask": s.hist_mask[None],
             "pose": s.pose[None],
             "agent_mask": np.ones((1, s.num_agents), bool),
             "lanes": s.lanes[None],
@@ -61,6 +63,24 @@ def test_refine_round_trip_equals_onnxruntime(server, model_dir, real_scenes):
         want = _direct(model_dir, "refiner", feeds)[0][0]
         np.testing.assert_allclose(got["refined"], want, atol=1e-4)
         assert not np.allclose(got["refined"], mo, atol=1e-3)  # the model changed something
+
+
+def test_refine_without_history_uses_only_the_present_pose(server, model_dir, real_scenes):
+    s = real_scenes[0]
+    modes = s.pose[:, None, None, :2] + np.zeros((s.num_agents, K, T, 2), np.float32)
+    no_hist = scene_to_proto("no-history", s.track_ids, s.pose, modes, None, None, s.lanes, s.lane_attr, s.size)
+    resp = server.stub.Refine(pb.RefineRequest(scenes=[no_hist, _real_proto(s, modes)]), timeout=10)
+    blind, seen = (result_arrays(r)["refined"] for r in resp.results)
+    present_only = np.zeros((1, s.num_agents, H), bool)
+    present_only[..., -1] = True
+    hist_xy = np.broadcast_to(s.pose[None, :, None, :2], (1, s.num_agents, H, 2)).astype(np.float32)
+    feeds = {
+        "modes": modes[None], "hist_xy": hist_xy, "hist_mask": present_only, "pose": s.pose[None],
+        "agent_mask": np.ones((1, s.num_agents), bool), "lanes": s.lanes[None], "lane_attr": s.lane_attr[None],
+        "lane_mask": np.ones((1, s.num_lanes), bool),
+    }
+    np.testing.assert_allclose(blind, _direct(model_dir, "refiner", feeds)[0][0], atol=1e-4)
+    assert np.abs(seen - blind).max() > 1e-3  # the history a client sends reaches the refiner
 
 
 def test_predict_runs_baseline_then_refiner(server, model_dir, real_scenes):
@@ -80,9 +100,7 @@ def test_predict_runs_baseline_then_refiner(server, model_dir, real_scenes):
     }
     modes, logits = _direct(model_dir, "baseline", feeds)
     np.testing.assert_allclose(got["baseline"], modes[0], atol=1e-4)
-    refined = _direct(
-        model_dir, "refiner", {**{k: feeds[k] for k in feeds if "hist" not in k}, "modes": modes}
-    )
+    refined = _direct(model_dir, "refiner", {**feeds, "modes": modes})
     np.testing.assert_allclose(got["refined"], refined[0][0], atol=1e-4)
     np.testing.assert_allclose(got["mode_probs"].sum(), 1.0, atol=1e-5)
     assert resp.baseline.sha256 and resp.refiner.sha256

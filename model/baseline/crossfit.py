@@ -1,0 +1,150 @@
+"""`srefiner crossfit`: out-of-fold baseline modes for training the refiner.
+
+A forecaster fits its own training scenes far better than unseen ones (the shipped baseline: minJointFDE 0.72 on
+training scenes, 0.84 on validation), so a refiner trained on its in-sample modes learns that "change nothing"
+is best. Cross-fitting gives every training scene modes from a baseline that never saw its recording:
+
+1. `fold_split` splits the training recordings into k folds by whole recording, stratified by location;
+2. fold f's baseline trains on the other k - 1 folds and is validated on fold f after every epoch;
+3. its *last* epoch (not the best on fold f, which would pick by the held-out data) predicts fold f; those
+   modes are scored on the whole fold (`crossfit.json`: per fold, next to the served baseline on validation).
+   Per-epoch validation runs on `--max-val-scenes` of fold f only as a progress monitor.
+
+Validation recordings get the shipped full-data baseline's modes, as at serving time. The prediction files
+(`model.refiner.data` format) of all folds and of validation land in one `--pred-dir` that `train-refiner
+--pred-dir` reads. Resumable: a fold whose `oof.json` exists is skipped; an unfinished fold resumes from its
+`last.pt`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+
+
+def location(recording: str) -> str:
+    """"DR_USA_Roundabout_FT/vehicle_tracks_000" -> "DR_USA_Roundabout_FT"."""
+    return recording.split("/")[0]
+
+
+def fold_split(recordings: Sequence[str], k: int) -> list[list[str]]:
+    """Whole recordings into k folds, stratified by location (deterministic, order-independent).
+
+    Per location (sorted), its sorted recordings are dealt round-robin, starting at the fold after the one
+    the previous location ended on, so folds differ in size by at most one recording per location and every
+    location with at least k recordings is in every fold.
+
+    Raises:
+        ValueError: k < 2, or fewer recordings than folds.
+    """
+    if k < 2:
+        raise ValueError(f"cross-fitting needs at least 2 folds, got {k}")
+    if len(set(recordings)) < k:
+        raise ValueError(f"{len(set(recordings))} recordings cannot fill {k} folds")
+    by_loc: dict[str, list[str]] = defaultdict(list)
+    for r in sorted(set(recordings)):
+        by_loc[location(r)].append(r)
+    folds: list[list[str]] = [[] for _ in range(k)]
+    start = 0
+    for loc in sorted(by_loc):
+        for j, rec in enumerate(by_loc[loc]):
+            folds[(start + j) % k].append(rec)
+        start = (start + len(by_loc[loc])) % k
+    return folds
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from model.baseline.commands import add_train_args
+    from model.cli_args import add_data_args
+
+    p = sub.add_parser("crossfit", help="k fold baselines, each predicting the training recordings it never saw")
+    add_data_args(p)
+    add_train_args(p)
+    p.add_argument("--folds", type=int, default=2, help="k >= 2 (every location in every fold needs k <= 3 here)")
+    p.add_argument("--out", type=Path, default=Path("runs/crossfit"), help="one fold_F/ run folder per fold")
+    p.add_argument("--pred-dir", type=Path, default=Path(".cache/predictions/oof"),
+                   help="out-of-fold prediction files (+ the shipped baseline's on validation)")
+    p.add_argument("--fold", type=int, default=None,
+                   help="run only this fold (folds can run in parallel processes); the summary and the validation "
+                        "modes are written by the run that finds every fold done")
+    p.add_argument("--from-checkpoints", type=Path, default=None, metavar="DIR",
+                   help="no training: fold F's modes come from DIR/fold_F.pt (e.g. artifacts/crossfit, the fold "
+                        "baselines this project's refiner was trained on) with the folds of DIR/folds.json")
+    p.add_argument("--val-checkpoint", type=Path, default=Path("artifacts/baseline.pt"),
+                   help="the baseline whose modes the validation recordings get (the one that is served)")
+    p.set_defaults(func=crossfit_main)
+
+
+def run_fold(args: argparse.Namespace, folds: list[list[str]], f: int) -> None:
+    """Train fold f's baseline on the other folds, predict fold f with its last epoch, write fold_f/oof.json."""
+    import torch
+
+    from model.baseline.commands import fit_baseline
+    from model.baseline.predict import predict_recordings
+
+    run, held_out = args.out / f"fold_{f}", folds[f]
+    rest = [r for g, fold in enumerate(folds) if g != f for r in fold]
+    fit_baseline(args, rest, held_out, run)
+    held_out_metrics = predict_recordings(run / "last.pt", held_out, args, args.pred_dir)
+    last = torch.load(run / "last.pt", map_location="cpu", weights_only=False)
+    log = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
+    epochs = [r for r in log if "val" in r]
+    (run / "oof.json").write_text(json.dumps({
+        "fold": f, "train_recordings": len(rest), "held_out_recordings": held_out,
+        "epochs": last["epoch"], "train_seconds": last["train_seconds"],
+        "held_out": held_out_metrics, "monitor_last_epoch": epochs[-1]["val"],
+    }, indent=2))
+
+
+def predict_from_checkpoints(args: argparse.Namespace, src: Path) -> int:
+    """Out-of-fold modes from committed fold baselines: `src/folds.json` and `src/fold_F.pt`."""
+    from model.baseline.predict import predict_recordings
+    from model.data.split import val_recordings
+
+    folds_file = src / "folds.json"
+    if not folds_file.is_file():
+        raise SystemExit(f"--from-checkpoints {src}: no folds.json")
+    folds = json.loads(folds_file.read_text())
+    for f, held_out in enumerate(folds):
+        ckpt = src / f"fold_{f}.pt"
+        if not ckpt.is_file():
+            raise SystemExit(f"--from-checkpoints {src}: no {ckpt.name} for fold {f}")
+        print(json.dumps({"fold": f, "held_out": predict_recordings(ckpt, held_out, args, args.pred_dir)}))
+    val = predict_recordings(args.val_checkpoint, val_recordings(args.data_root), args, args.pred_dir)
+    print(json.dumps({"validation": {"checkpoint": str(args.val_checkpoint), **val}}))
+    return 0
+
+
+def crossfit_main(args: argparse.Namespace) -> int:
+    import torch
+
+    from model.baseline.predict import predict_recordings
+    from model.data.split import train_recordings, val_recordings
+
+    torch.set_num_threads(args.threads)
+    if args.from_checkpoints is not None:
+        return predict_from_checkpoints(args, args.from_checkpoints)
+    folds = fold_split(train_recordings(args.data_root), args.folds)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "folds.json").write_text(json.dumps(folds, indent=2))
+    if args.fold is not None and not 0 <= args.fold < args.folds:
+        raise SystemExit(f"--fold {args.fold}: expected 0..{args.folds - 1}")
+    for f in [args.fold] if args.fold is not None else range(args.folds):
+        if not (args.out / f"fold_{f}" / "oof.json").exists():
+            run_fold(args, folds, f)
+    missing = [f for f in range(args.folds) if not (args.out / f"fold_{f}" / "oof.json").exists()]
+    if missing:
+        print(f"folds {missing} not done yet: the run that finishes last writes the summary")
+        return 0
+    report = [json.loads((args.out / f"fold_{f}" / "oof.json").read_text()) for f in range(args.folds)]
+    for r in report:
+        print(json.dumps({k: v for k, v in r.items() if k != "held_out_recordings"}))
+    val = predict_recordings(args.val_checkpoint, val_recordings(args.data_root), args, args.pred_dir)
+    summary = {"folds": report, "validation": {"checkpoint": str(args.val_checkpoint), **val}}
+    (args.out / "crossfit.json").write_text(json.dumps(summary, indent=2))
+    print(json.dumps({"validation": summary["validation"]}))
+    print(f"wrote {args.pred_dir} (out-of-fold train modes + {args.val_checkpoint} on validation)")
+    return 0

@@ -1,0 +1,70 @@
+"""Present scene context of every agent for the refiner's initial trajectory tokens F0.
+
+Each agent's observed history (its own frame), then one attention over its neighbours (their history features
+plus their present pose in its frame) and one over the lanes nearest its present position (points in its
+frame). Only the scene is read, never a forecaster's internals, so any forecaster's modes can be refined.
+Agents whose history is unknown (only the present step valid) still get their neighbours and lanes.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from model.nn.attention import NeighbourAttention
+from model.nn.embedding import MLP
+from model.nn.geometry import rotate_inv, rotation, safe_norm
+from model.nn.history import HistoryEncoder
+from model.refiner import topology as topo
+
+
+class SceneContext(nn.Module):
+    """(history, present poses, lanes) -> (B, A, D) context feature per agent."""
+
+    def __init__(
+        self, dim: int, heads: int, dropout: float, agent_radius: float, lane_topk: int, lane_radius: float,
+        lane_points: int, lane_attr_dim: int,
+    ) -> None:
+        super().__init__()
+        self.agent_radius, self.lane_topk, self.lane_radius = agent_radius, lane_topk, lane_radius
+        self.hist = HistoryEncoder(dim)
+        self.pose_edge = MLP((topo.POSE_FEATURES + 1, dim, dim))
+        self.agents = NeighbourAttention(dim, heads, dropout)
+        self.lane_enc = MLP((lane_points * 2 + lane_attr_dim, dim, dim))
+        self.lanes = NeighbourAttention(dim, heads, dropout)
+
+    def forward(
+        self,
+        hist_xy: Tensor,
+        hist_mask: Tensor,
+        pose: Tensor,
+        agent_mask: Tensor,
+        lanes: Tensor,
+        lane_attr: Tensor,
+        lane_mask: Tensor,
+    ) -> Tensor:
+        """Context features.
+
+        Args:
+            hist_xy (B, A, H, 2), hist_mask (B, A, H), pose (B, A, 3), agent_mask (B, A): scene frame.
+            lanes (B, L, P, 2), lane_attr (B, L, C), lane_mask (B, L): scene frame, L >= lane_topk
+                (the caller pads with masked lanes).
+
+        Returns:
+            (B, A, D); padded agents get finite values that nothing reads.
+        """
+        origin, rot = pose[..., :2], rotation(pose[..., 2])
+        x = self.hist(hist_xy, hist_mask, pose)
+        rel = topo.relative_pose(origin, rot)  # (B, i, j, 4): j in frame i
+        dist = safe_norm(rel[..., :2])
+        edge = self.pose_edge(torch.cat([rel, dist.unsqueeze(-1)], -1))
+        near = agent_mask[:, :, None] & agent_mask[:, None, :] & (dist <= self.agent_radius)
+        x = self.agents(x, x.unsqueeze(1) + edge, near)  # keys: h_j + phi(pose of j in frame i)
+        idx = topo.preselect_lanes(origin[:, :, None, None], lanes, lane_mask, self.lane_topk, 1)  # (B, A, 1, M)
+        sel = topo.gather_lanes(lanes, idx)[:, :, 0]  # (B, A, M, P, 2)
+        local = rotate_inv(sel - origin[:, :, None, None], rot[:, :, None, None])
+        lane_dist = safe_norm(local).amin(-1)  # (B, A, M) nearest lane point, metres
+        valid = topo.gather_lanes(lane_mask, idx)[:, :, 0] & (lane_dist <= self.lane_radius)
+        attr = topo.gather_lanes(lane_attr, idx)[:, :, 0]
+        kv = self.lane_enc(torch.cat([local.flatten(-2), attr], -1))
+        return self.lanes(x, kv, valid & agent_mask[..., None])

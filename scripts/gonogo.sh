@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Go / no-go of the scene-aware refiner (issue 13, step 4): one protocol for every row, only the network and
+# the training inputs change. 20,000 seeded training scenes (--max-train-scenes, seed 0), 3 epochs, the rest of
+# model/configs/refiner.json (lr 3e-4, warm-up 500, cosine, dropout 0.1, Huber beta 0.5, end-point weight 1,
+# history hidden for 20 % of the agents), best epoch on 1,000 validation scenes; then every validation scene is
+# scored by `srefiner refiner-report`.
+#   a: today's network (no context, one shared T-T/T-L stack, 4 heads) on in-sample modes
+#   b: scene-aware network on in-sample modes       c: today's network on out-of-fold modes
+#   d: scene-aware network on out-of-fold modes (`srefiner crossfit` first)
+# Usage: scripts/gonogo.sh a|b|c|d [CPU]   (each run is resumable: the same command continues it)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+row=${1:?row a|b|c|d}
+cpu=${2:-0}
+old=(--set context=false --set heads=4 --set shared_iterations=true)
+case $row in
+  a) name=a_today_insample;   pred=.cache/predictions/baseline; net=("${old[@]}") ;;
+  b) name=b_context_insample; pred=.cache/predictions/baseline; net=() ;;
+  c) name=c_today_oof;        pred=.cache/predictions/oof;      net=("${old[@]}") ;;
+  d) name=d_context_oof;      pred=.cache/predictions/oof;      net=() ;;
+  *) echo "unknown row $row" >&2; exit 2 ;;
+esac
+exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \
+  --max-val-scenes 1000 --epochs 3 --resume --out "runs/gonogo/$name" "${net[@]}"
