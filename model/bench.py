@@ -17,8 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from model import io_spec
-
 AGENT_COUNTS = (8, 16, 32, 64)
 LANE_COUNTS = (64, 128, 256, 512, 1024)
 SHIFT_M = 200.0
@@ -97,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     sess = ort.InferenceSession(
         str(Path(args.model_dir) / "refiner.onnx"), opts, providers=["CPUExecutionProvider"]
     )
-    names = [t.name for t in io_spec.REFINER_CONTRACT.inputs]
+    names = [i.name for i in sess.get_inputs()]  # the model's own inputs: earlier refiners (no history) too
     module = None
     if args.refiner_ckpt:
         import torch

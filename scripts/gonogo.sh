@@ -7,6 +7,7 @@
 #   a: today's network (no context, one shared T-T/T-L stack, 4 heads) on in-sample modes
 #   b: scene-aware network on in-sample modes       c: today's network on out-of-fold modes
 #   d: scene-aware network on out-of-fold modes (`srefiner crossfit` first)
+# (The shipped recipe, model/configs/refiner.json, trains on all training scenes and mixes the two inputs.)
 # Usage: scripts/gonogo.sh a|b|c|d [CPU]   (each run is resumable: the same command continues it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,4 +22,4 @@ case $row in
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \
-  --max-val-scenes 1000 --epochs 3 --resume --out "runs/gonogo/$name" "${net[@]}"
+  --max-val-scenes 1000 --epochs 3 --set mix_prob=0 --resume --out "runs/gonogo/$name" "${net[@]}"

@@ -92,6 +92,17 @@ class TrainConfig:
     # Extra Huber weight on the winner's last step (the end point that minJointFDE scores), and the winner
     # selection by joint ADE + this weight x joint FDE (0 = ADE alone, the paper's loss).
     final_weight: float = 0.0
+    # Training inputs from two forecasters: per training scene, with probability `mix_prob` the modes come from
+    # `mix_pred_dir` instead of `pred_dir` (e.g. out-of-fold modes, worse than served ones, mixed with the served
+    # baseline's in-sample modes, better than served ones). Validation always reads `pred_dir`.
+    mix_pred_dir: str = ""
+    mix_prob: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.mix_prob <= 1.0 or (self.mix_prob > 0 and not self.mix_pred_dir):
+            raise ValueError(f"mix_prob {self.mix_prob} needs 0 <= mix_prob <= 1 and a mix_pred_dir")
+        if not 0.0 <= self.history_dropout <= 1.0:
+            raise ValueError(f"history_dropout must be in [0, 1], got {self.history_dropout}")
 
 
 def _build(cls: type, values: dict[str, Any]) -> Any:

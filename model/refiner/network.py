@@ -16,6 +16,7 @@ the history inputs and therefore cannot be exported under the contract).
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -223,7 +224,20 @@ def build_from_checkpoint(path: str | Path) -> tuple[ExportWrapper, dict[str, An
     model.load_state_dict(state["model"])
     meta = {
         "topology": cfg.topology,
+        "reads_history": cfg.context,
         "refiner_config": asdict(cfg),
         "training_data": "INTERACTION v1 train split",
+        "training_run": _training_run(Path(path).parent / "config.json"),
     }
     return ExportWrapper(model).eval(), meta
+
+
+TRAINING_RUN_KEYS = ("pred_dir", "max_train_scenes", "epochs", "lr", "huber_beta", "final_weight", "history_dropout")
+
+
+def _training_run(config_json: Path) -> dict[str, Any]:
+    """The training inputs and schedule of the run a checkpoint came from (its run folder's config.json)."""
+    if not config_json.is_file():
+        return {}
+    cfg = json.loads(config_json.read_text())
+    return {k: cfg[k] for k in TRAINING_RUN_KEYS if k in cfg}

@@ -71,10 +71,15 @@ class ModeSource:
     def __init__(self, cfg: TrainConfig, recordings: list[str]) -> None:
         self.cfg = cfg
         self.preds = Predictions(cfg.pred_dir, recordings, missing_ok=cfg.fallback_modes != "none")
+        self.mix = Predictions(cfg.mix_pred_dir, recordings) if cfg.mix_prob > 0 else None
         self.rng = np.random.default_rng(cfg.seed)
 
     def __call__(self, batch: SceneBatch, scene_ids: list[tuple[str, int]], augment: bool = False) -> np.ndarray:
         modes = self._modes(batch, scene_ids)
+        if augment and self.mix is not None:
+            other = self.mix.batch(scene_ids, batch.pose.shape[1])
+            pick = self.rng.random(len(scene_ids)) < self.cfg.mix_prob
+            modes = np.where(pick[:, None, None, None, None], other, modes)
         if augment and self.cfg.augment_prob > 0:
             c = self.cfg
             std = (c.augment_speed_std, c.augment_heading_std)

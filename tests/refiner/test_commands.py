@@ -16,10 +16,11 @@ def test_settings_are_json_typed_and_reach_both_config_levels():
     assert (cfg.lr, cfg.pred_dir) == (1e-4, ".cache/x")
 
 
-def test_the_shipped_recipe_is_the_scene_aware_refiner_on_out_of_fold_modes():
+def test_the_shipped_recipe_is_the_scene_aware_refiner_on_mixed_out_of_fold_and_served_modes():
     cfg = load_config(DEFAULT_CONFIG)
     assert cfg.model.context and not cfg.model.shared_iterations and cfg.model.heads == 8
-    assert cfg.pred_dir.endswith("oof") and 0 < cfg.history_dropout < 1
+    assert cfg.pred_dir.endswith("oof") and cfg.mix_pred_dir.endswith("baseline") and cfg.mix_prob == 0.5
+    assert 0 < cfg.history_dropout < 1
 
 
 @pytest.mark.parametrize("item", ["context", "=1", "nope"])

@@ -99,3 +99,26 @@ def test_torchrun_ddp_replicas_stay_identical(cache_dir, tmp_path):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
     moved = sum(float((a - b).abs().sum()) for a, b in zip(r0["final"], r0["initial"], strict=True))
     assert moved > 0
+
+
+def test_mixed_training_inputs_come_from_the_second_forecaster_per_scene(real_scenes, tmp_path):
+    import numpy as np
+
+    from model.data.scene import collate
+    from model.refiner.data import save_predictions
+    from model.refiner.train import ModeSource
+
+    scenes = real_scenes[:4]
+    rec = scenes[0].recording
+    ids = [(s.recording, s.window) for s in scenes]
+    for name, value in (("main", 1.0), ("other", 2.0)):
+        modes = [np.full((s.num_agents, 6, 30, 2), value, np.float32) for s in scenes]
+        save_predictions(tmp_path / name, rec, modes, [s.window for s in scenes])
+    batch = collate(scenes)
+    cfg = TrainConfig(pred_dir=str(tmp_path / "main"), mix_pred_dir=str(tmp_path / "other"), mix_prob=0.5)
+    src = ModeSource(cfg, [rec])
+    per_scene = src(batch, ids, augment=True)[:, 0, 0, 0, 0]  # first agent of every scene
+    assert set(per_scene.tolist()) == {1.0, 2.0}  # seed 0 draws both sources among 4 scenes
+    assert (src(batch, ids, augment=False)[batch.agent_mask] == 1.0).all()  # validation reads pred_dir only
+    with pytest.raises(ValueError, match="mix_pred_dir"):
+        TrainConfig(mix_prob=0.5)
