@@ -80,8 +80,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run_fold(args: argparse.Namespace, folds: list[list[str]], f: int) -> None:
     """Train fold f's baseline on the other folds, predict fold f with its last epoch, write fold_f/oof.json."""
-    import torch
-
     from model.baseline.commands import fit_baseline
     from model.baseline.predict import predict_recordings
 
@@ -89,20 +87,18 @@ def run_fold(args: argparse.Namespace, folds: list[list[str]], f: int) -> None:
     rest = [r for g, fold in enumerate(folds) if g != f for r in fold]
     fit_baseline(args, rest, held_out, run)
     held_out_metrics = predict_recordings(run / "last.pt", held_out, args, args.pred_dir)
-    last = torch.load(run / "last.pt", map_location="cpu", weights_only=False)
     log = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
-    epochs = [r for r in log if "val" in r]
+    last = [r for r in log if "val" in r][-1]  # the epoch record of last.pt
     (run / "oof.json").write_text(json.dumps({
         "fold": f, "train_recordings": len(rest), "held_out_recordings": held_out,
         "epochs": last["epoch"], "train_seconds": last["train_seconds"],
-        "held_out": held_out_metrics, "monitor_last_epoch": epochs[-1]["val"],
+        "held_out": held_out_metrics, "monitor_last_epoch": last["val"],
     }, indent=2))
 
 
 def predict_from_checkpoints(args: argparse.Namespace, src: Path) -> int:
     """Out-of-fold modes from committed fold baselines: `src/folds.json` and `src/fold_F.pt`."""
     from model.baseline.predict import predict_recordings
-    from model.data.split import val_recordings
 
     folds_file = src / "folds.json"
     if not folds_file.is_file():
@@ -113,25 +109,32 @@ def predict_from_checkpoints(args: argparse.Namespace, src: Path) -> int:
         if not ckpt.is_file():
             raise SystemExit(f"--from-checkpoints {src}: no {ckpt.name} for fold {f}")
         print(json.dumps({"fold": f, "held_out": predict_recordings(ckpt, held_out, args, args.pred_dir)}))
-    val = predict_recordings(args.val_checkpoint, val_recordings(args.data_root), args, args.pred_dir)
-    print(json.dumps({"validation": {"checkpoint": str(args.val_checkpoint), **val}}))
+    print(json.dumps({"validation": validation_modes(args)}))
     return 0
+
+
+def validation_modes(args: argparse.Namespace) -> dict:
+    """Write the served baseline's (`--val-checkpoint`) modes of the validation recordings; returns their metrics."""
+    from model.baseline.predict import predict_recordings
+    from model.data.split import val_recordings
+
+    val = predict_recordings(args.val_checkpoint, val_recordings(args.data_root), args, args.pred_dir)
+    return {"checkpoint": str(args.val_checkpoint), **val}
 
 
 def crossfit_main(args: argparse.Namespace) -> int:
     import torch
 
-    from model.baseline.predict import predict_recordings
-    from model.data.split import train_recordings, val_recordings
+    from model.data.split import train_recordings
 
     torch.set_num_threads(args.threads)
     if args.from_checkpoints is not None:
         return predict_from_checkpoints(args, args.from_checkpoints)
+    if args.fold is not None and not 0 <= args.fold < args.folds:
+        raise SystemExit(f"--fold {args.fold}: expected 0..{args.folds - 1}")
     folds = fold_split(train_recordings(args.data_root), args.folds)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "folds.json").write_text(json.dumps(folds, indent=2))
-    if args.fold is not None and not 0 <= args.fold < args.folds:
-        raise SystemExit(f"--fold {args.fold}: expected 0..{args.folds - 1}")
     for f in [args.fold] if args.fold is not None else range(args.folds):
         if not (args.out / f"fold_{f}" / "oof.json").exists():
             run_fold(args, folds, f)
@@ -142,8 +145,7 @@ def crossfit_main(args: argparse.Namespace) -> int:
     report = [json.loads((args.out / f"fold_{f}" / "oof.json").read_text()) for f in range(args.folds)]
     for r in report:
         print(json.dumps({k: v for k, v in r.items() if k != "held_out_recordings"}))
-    val = predict_recordings(args.val_checkpoint, val_recordings(args.data_root), args, args.pred_dir)
-    summary = {"folds": report, "validation": {"checkpoint": str(args.val_checkpoint), **val}}
+    summary = {"folds": report, "validation": validation_modes(args)}
     (args.out / "crossfit.json").write_text(json.dumps(summary, indent=2))
     print(json.dumps({"validation": summary["validation"]}))
     print(f"wrote {args.pred_dir} (out-of-fold train modes + {args.val_checkpoint} on validation)")

@@ -232,7 +232,10 @@ def build_from_checkpoint(path: str | Path) -> tuple[ExportWrapper, dict[str, An
     return ExportWrapper(model).eval(), meta
 
 
-TRAINING_RUN_KEYS = ("pred_dir", "max_train_scenes", "epochs", "lr", "huber_beta", "final_weight", "history_dropout")
+TRAINING_RUN_KEYS = (
+    "pred_dir", "mix_pred_dir", "mix_prob", "max_train_scenes", "epochs", "lr", "huber_beta", "final_weight",
+    "history_dropout",
+)
 
 
 def _training_run(config_json: Path) -> dict[str, Any]:
