@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Minimal grpc_health_probe: exit 0 iff grpc.health.v1 Check(service) answers SERVING.
 
-Used by the image HEALTHCHECK. Address defaults to 127.0.0.1:$SREFINER_PORT (50051).
+Used by the image HEALTHCHECK. Address defaults to 127.0.0.1:$SREFINER_HEALTH_PORT (the plaintext health-only
+port) when set, else 127.0.0.1:$SREFINER_PORT (50051).
 Usage: srefiner-health [--addr HOST:PORT] [--service NAME] [--timeout SECONDS]
 """
 
@@ -26,7 +27,8 @@ def check(addr: str, service: str, timeout: float) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="srefiner-health", description=__doc__)
-    parser.add_argument("--addr", default=f"127.0.0.1:{os.environ.get('SREFINER_PORT', '50051')}")
+    port = os.environ.get("SREFINER_HEALTH_PORT") or os.environ.get("SREFINER_PORT", "50051")
+    parser.add_argument("--addr", default=f"127.0.0.1:{port}")
     parser.add_argument("--service", default="srefiner.v1.RefinerService")
     parser.add_argument("--timeout", type=float, default=3.0)
     args = parser.parse_args(argv)

@@ -30,6 +30,7 @@ COMMANDS: dict[str, str] = {
     "refine": "service.client_cli",
     "predict": "service.client_cli",
     "loadtest": "service.loadtest",
+    "fuzz": "service.fuzz",
 }
 
 

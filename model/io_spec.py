@@ -57,6 +57,14 @@ CONTEXT_LANE_RADIUS: Final[float] = 30.0  # metres; of those, the ones with a po
 MAX_AGENTS: Final[int] = 128  # per scene
 MAX_LANES: Final[int] = 1024  # per scene
 MAX_SCENES_PER_REQUEST: Final[int] = 64
+# The refiner's cost grows with agents (agent-agent attention) and agent-lane pairs; these two bound the work one
+# request can ask for (the README's reliability section gives the measured time of a request at both limits).
+MAX_AGENTS_PER_REQUEST: Final[int] = 1024  # all scenes together (e.g. 8 scenes of 128 agents)
+MAX_AGENT_LANE_PAIRS_PER_REQUEST: Final[int] = 262_144  # sum over scenes of agents x lane pieces
+MAX_LANE_POINTS_PER_SCENE: Final[int] = 65_536  # polyline points sent, before cutting and resampling
+MAX_ABS_COORD: Final[float] = 1.0e5  # metres; beyond, not a scene frame in metres (and float32 loses cm)
+MAX_SIZE_M: Final[float] = 100.0  # agent length / width and lane width upper bound (metres, exclusive of 0)
+DEFAULT_LANE_WIDTH: Final[float] = 3.5  # metres, when a lane has no width
 
 # --- ONNX contract -----------------------------------------------------------------------------------
 

@@ -1,9 +1,17 @@
 """Micro-batcher across concurrent requests: caps on scenes and agents, max queue delay, bounded queue,
 deadline-aware admission and dequeue, cancelled work dropped. Inference runs on an executor thread.
 
-A job is all the valid scenes of one request (never split). Order of one batch cycle:
-wait for a free inference slot -> take the first job -> take every queued job that fits the caps, waiting
-at most `max_delay_s` for more -> drop cancelled jobs and jobs whose deadline cannot be met -> run.
+A request's valid scenes are split into jobs that each fit the batch caps (in request order), so no request
+runs a batch larger than `max_scenes` / `max_agents`. Order of one batch cycle: wait for a free inference
+slot -> take the first job -> take every queued job that fits the caps, waiting at most `max_delay_s` for
+more -> drop cancelled jobs and jobs whose deadline cannot be met -> run.
+
+Admission (service.cost.CostModel, fitted on the batches actually run): a request is refused with
+DEADLINE_EXCEEDED only when work is queued or running ahead of it and that work plus its own estimated cost
+exceeds its deadline; on an idle server every request is admitted. At dequeue a job is dropped when its
+deadline has passed, or when its own estimated cost exceeds the time left while the cost model is fresh
+(measured within `REMEASURE_S`); a stale model is re-measured by running the job, so a wrong estimate can
+never lock clients out for longer than that.
 """
 
 from __future__ import annotations
@@ -21,9 +29,11 @@ import grpc
 
 from service import metrics as m
 from service.codec import SceneArrays
+from service.cost import CostModel
 from service.errors import ServiceError
 
 RunFn = Callable[[Sequence[SceneArrays]], list[Any]]
+REMEASURE_S = 1.0  # a cost model older than this is not trusted to drop work at dequeue
 
 
 @dataclass(frozen=True)
@@ -33,15 +43,31 @@ class BatchLimits:
     max_delay_s: float
     max_queue: int  # scenes waiting (not yet running)
     workers: int  # batches running at once
+    max_wait_s: float = math.inf  # estimated wait for the work ahead beyond which new requests are shed
 
 
 @dataclass
 class _Job:
     scenes: Sequence[SceneArrays]
     agents: int
+    slots: int  # padded agent slots if run alone
     deadline: float | None  # time.monotonic() seconds
     future: asyncio.Future[list[Any]]
     enqueued: float = field(default_factory=time.monotonic)
+
+
+def split_jobs(scenes: Sequence[SceneArrays], max_scenes: int, max_agents: int) -> list[list[SceneArrays]]:
+    """Consecutive chunks of `scenes` with at most `max_scenes` scenes and `max_agents` agents each (a scene
+    larger than `max_agents` alone forms a chunk: the codec's per-scene agent limit bounds it)."""
+    chunks: list[list[SceneArrays]] = []
+    agents = 0
+    for s in scenes:
+        if not chunks or len(chunks[-1]) >= max_scenes or agents + s.num_agents > max_agents:
+            chunks.append([])
+            agents = 0
+        chunks[-1].append(s)
+        agents += s.num_agents
+    return chunks
 
 
 class MicroBatcher:
@@ -56,71 +82,91 @@ class MicroBatcher:
         self._wakeup = asyncio.Event()
         self._slots = asyncio.Semaphore(limits.workers)
         self._queued_scenes = 0
-        self._running = 0
-        self._unfinished = 0  # admitted jobs whose future is not done yet
-        self._admitting = True
-        self._idle = asyncio.Event()
-        self._idle.set()
-        self._batch_s = 0.0  # EWMA of one batch's inference time, for deadline estimates
+        self._queued_slots = 0
+        self._running: dict[int, tuple[float, float]] = {}  # batch id -> (start, estimated seconds)
+        self.cost = CostModel()
+        self._measured_at = -math.inf  # time.monotonic() of the last cost measurement
         self._task: asyncio.Task[None] | None = None
         self._tasks: set[asyncio.Task[None]] = set()
 
     def start(self) -> None:
         self._task = asyncio.get_running_loop().create_task(self._loop(), name=f"batcher-{self.name}")
 
-    def stop_admitting(self) -> None:
-        self._admitting = False
-
-    async def drain(self) -> None:
-        """Wait until every admitted job has finished (queued and running)."""
-        await self._idle.wait()
-
     async def close(self) -> None:
         if self._task:
             self._task.cancel()
             await asyncio.gather(self._task, return_exceptions=True)
 
-    def estimate_s(self) -> float:
-        """Time a new job would take to finish: the batches ahead of it plus its own."""
-        ahead = math.ceil(self._queued_scenes / self._limits.max_scenes) + self._running
-        return (ahead + 1) * self._batch_s
+    def ahead_s(self) -> float:
+        """Estimated time until work queued or running now has finished (spread over the workers)."""
+        now = time.monotonic()
+        running = sum(max(0.0, est - (now - start)) for start, est in self._running.values())
+        lim = self._limits
+        batches = max(-(-self._queued_scenes // lim.max_scenes), -(-self._queued_slots // lim.max_agents))
+        return (running + self.cost.seconds(self._queued_slots, batches)) / lim.workers
 
-    async def submit(self, scenes: Sequence[SceneArrays], timeout_s: float | None) -> list[Any]:
-        """Queue the scenes of one request; returns one output per scene or raises ServiceError."""
-        if not self._admitting:
-            raise ServiceError(grpc.StatusCode.UNAVAILABLE, "server is draining")
-        if self._queued_scenes + len(scenes) > self._limits.max_queue:
+    def queue_full(self, extra_scenes: int = 0) -> bool:
+        return self._queued_scenes + extra_scenes > self._limits.max_queue
+
+    def check_queue(self, extra_scenes: int = 0) -> None:
+        """Raise RESOURCE_EXHAUSTED when `extra_scenes` more would overflow the queue, or when the work ahead
+        is estimated to take longer than `max_wait_s` (cheap: called before decoding)."""
+        if self.queue_full(extra_scenes):
             raise ServiceError(
                 grpc.StatusCode.RESOURCE_EXHAUSTED,
                 f"queue full ({self._queued_scenes} scenes queued, limit "
                 f"{self._limits.max_queue}); retry with backoff",
                 "queue_full",
             )
-        if timeout_s is not None and timeout_s < self.estimate_s():
+        wait = self.ahead_s()
+        if wait > self._limits.max_wait_s:
             raise ServiceError(
-                grpc.StatusCode.DEADLINE_EXCEEDED,
-                f"deadline {timeout_s * 1e3:.1f} ms < estimated {self.estimate_s() * 1e3:.1f} ms",
-                "deadline",
+                grpc.StatusCode.RESOURCE_EXHAUSTED,
+                f"busy: estimated wait {wait * 1e3:.0f} ms > limit {self._limits.max_wait_s * 1e3:.0f} ms; "
+                "retry with backoff",
+                "busy",
             )
-        now = time.monotonic()
-        job = _Job(
-            scenes,
-            sum(s.num_agents for s in scenes),
-            None if timeout_s is None else now + timeout_s,
-            asyncio.get_running_loop().create_future(),
-        )
-        self._jobs.append(job)
-        self._queued_scenes += len(scenes)
-        m.QUEUE_DEPTH.inc(len(scenes))
-        self._unfinished += 1
-        self._idle.clear()
-        job.future.add_done_callback(self._job_done)
+
+    async def submit(self, scenes: Sequence[SceneArrays], timeout_s: float | None) -> list[Any]:
+        """Queue the scenes of one request; returns one output per scene or raises ServiceError."""
+        self.check_queue(len(scenes))
+        lim = self._limits
+        chunks = split_jobs(scenes, lim.max_scenes, lim.max_agents)
+        slots = [CostModel.slots([s.num_agents for s in c]) for c in chunks]
+        busy = bool(self._jobs or self._running)
+        if timeout_s is not None and busy:
+            need = self.ahead_s() + self.cost.seconds(sum(slots), len(chunks))
+            if timeout_s < need:
+                raise ServiceError(
+                    grpc.StatusCode.DEADLINE_EXCEEDED,
+                    f"deadline {timeout_s * 1e3:.1f} ms < estimated {need * 1e3:.1f} ms (work queued ahead)",
+                    "deadline",
+                )
+        loop = asyncio.get_running_loop()
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        jobs = [
+            _Job(c, sum(s.num_agents for s in c), n, deadline, loop.create_future())
+            for c, n in zip(chunks, slots, strict=True)
+        ]
+        for job in jobs:
+            self._jobs.append(job)
+            self._queued_scenes += len(job.scenes)
+            self._queued_slots += job.slots
+            m.QUEUE_DEPTH.inc(len(job.scenes))
         self._wakeup.set()
-        return await job.future  # a cancelled RPC cancels this future; the loop then drops the job
+        # a cancelled RPC cancels these futures; the loop then drops the jobs
+        try:
+            parts = await asyncio.gather(*(j.future for j in jobs))
+        except BaseException:
+            for j in jobs:  # one part failed: the rest of the request is not run for nothing
+                j.future.cancel()
+            raise
+        return [out for part in parts for out in part]
 
     def _pop(self) -> _Job:
         job = self._jobs.popleft()
         self._queued_scenes -= len(job.scenes)
+        self._queued_slots -= job.slots
         m.QUEUE_DEPTH.dec(len(job.scenes))
         return job
 
@@ -152,16 +198,18 @@ class MicroBatcher:
     def _admit(self, batch: list[_Job]) -> list[_Job]:
         """Drop cancelled jobs and jobs that can no longer finish before their deadline."""
         now, keep = time.monotonic(), []
+        fresh = now - self._measured_at < REMEASURE_S
         for job in batch:
             if job.future.done():  # cancelled RPC (counted by the servicer)
                 continue
-            if job.deadline is not None and job.deadline < now + self._batch_s:
+            left = math.inf if job.deadline is None else job.deadline - now
+            need = self.cost.seconds(job.slots) if fresh else 0.0
+            if left <= 0 or left < need:
                 m.REJECTIONS.labels("deadline").inc()
-                job.future.set_exception(
-                    ServiceError(
-                        grpc.StatusCode.DEADLINE_EXCEEDED, "deadline expired while queued; not run", None
-                    )
+                why = "deadline expired while queued" if left <= 0 else (
+                    f"{left * 1e3:.1f} ms left < estimated {need * 1e3:.1f} ms"
                 )
+                job.future.set_exception(ServiceError(grpc.StatusCode.DEADLINE_EXCEEDED, f"{why}; not run"))
             else:
                 m.QUEUE_TIME.labels(self.name).observe(now - job.enqueued)
                 keep.append(job)
@@ -174,12 +222,14 @@ class MicroBatcher:
             if not batch:
                 self._slots.release()
                 continue
-            self._running += 1
-            task = asyncio.get_running_loop().create_task(self._execute(batch))
+            slots = CostModel.slots([s.num_agents for j in batch for s in j.scenes])
+            key = id(batch)
+            self._running[key] = (time.monotonic(), self.cost.seconds(slots))
+            task = asyncio.get_running_loop().create_task(self._execute(batch, slots, key))
             self._tasks.add(task)
             task.add_done_callback(self._tasks.discard)
 
-    async def _execute(self, batch: list[_Job]) -> None:
+    async def _execute(self, batch: list[_Job], slots: int, key: int) -> None:
         scenes = [s for j in batch for s in j.scenes]
         t0 = time.monotonic()
         try:
@@ -190,21 +240,13 @@ class MicroBatcher:
                 if not job.future.done():
                     job.future.set_exception(err)
         else:
-            self._batch_s = (
-                0.8 * self._batch_s + 0.2 * (time.monotonic() - t0)
-                if self._batch_s
-                else (time.monotonic() - t0)
-            )
+            self._measured_at = time.monotonic()
+            self.cost.observe(slots, self._measured_at - t0)
             i = 0
             for job in batch:
                 if not job.future.done():
                     job.future.set_result(outputs[i : i + len(job.scenes)])
                 i += len(job.scenes)
         finally:
-            self._running -= 1
+            del self._running[key]
             self._slots.release()
-
-    def _job_done(self, _future: asyncio.Future[list[Any]]) -> None:
-        self._unfinished -= 1
-        if self._unfinished == 0:
-            self._idle.set()

@@ -26,6 +26,9 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--max-queue", type=int, help="max queued scenes; beyond: RESOURCE_EXHAUSTED (default 256)"
     )
+    p.add_argument(
+        "--max-queue-wait-ms", type=float, help="shed when the work ahead is estimated longer (default 50)"
+    )
     p.add_argument("--grace-s", type=float, help="drain limit on SIGTERM (default 10)")
     p.add_argument(
         "--drain-delay-s", type=float, help="readiness NOT_SERVING before refusing work (default 0)"
@@ -34,6 +37,14 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tls-cert", help="server certificate (PEM); with --tls-key enables TLS")
     p.add_argument("--tls-key", help="server private key (PEM)")
     p.add_argument("--tls-client-ca", help="CA bundle for client certificates: enables mTLS")
+    p.add_argument("--tls-client-allow", help="mTLS: comma-separated client identities (CN or SAN) allowed")
+    p.add_argument("--token-file", help="bearer tokens, one per line: every RPC but health needs one")
+    p.add_argument("--metrics-host", help="bind address of /metrics (default: --host)")
+    p.add_argument("--health-port", type=int, help="plaintext health-only port for probes (default: none)")
+    p.add_argument("--reflection", action="store_const", const=True, help="enable gRPC server reflection")
+    p.add_argument("--max-concurrent-streams", type=int, help="RPCs in flight per connection (default 64)")
+    p.add_argument("--max-connection-age-s", type=float, help="close connections after this age (default 300)")
+    p.add_argument("--max-connection-age-grace-s", type=float, help="grace for RPCs of an aged connection (30)")
 
 
 def config_from_args(args: argparse.Namespace) -> ServiceConfig:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -81,11 +82,24 @@ def result_arrays(res: pb.SceneResult) -> dict[str, np.ndarray]:
     return out
 
 
-def channel_options(max_message_bytes: int = DEFAULT_MAX_MESSAGE_BYTES) -> list[tuple[str, int]]:
-    return [
+# Client-side load balancing and health checking: round_robin over every address the target resolves to, and
+# per backend a watch of grpc.health.v1 readiness ("" service), so a draining or unready replica gets no new
+# calls (they go to the others, or fail at once with UNAVAILABLE when none is ready, which retry policies
+# retry) instead of racing its shutdown.
+SERVICE_CONFIG = json.dumps({"loadBalancingConfig": [{"round_robin": {}}], "healthCheckConfig": {"serviceName": ""}})
+
+
+def channel_options(
+    max_message_bytes: int = DEFAULT_MAX_MESSAGE_BYTES, balanced: bool = False
+) -> list[tuple[str, Any]]:
+    """Message size limits; with `balanced`, SERVICE_CONFIG (round_robin + client-side health checking)."""
+    opts: list[tuple[str, Any]] = [
         ("grpc.max_receive_message_length", max_message_bytes),
         ("grpc.max_send_message_length", max_message_bytes),
     ]
+    if balanced:
+        opts.append(("grpc.service_config", SERVICE_CONFIG))
+    return opts
 
 
 def credentials(ca: str | None, cert: str | None = None, key: str | None = None) -> grpc.ChannelCredentials:
@@ -93,8 +107,15 @@ def credentials(ca: str | None, cert: str | None = None, key: str | None = None)
     return grpc.ssl_channel_credentials(read(ca), read(key), read(cert))
 
 
+def token_metadata(token: str | None) -> tuple[tuple[str, str], ...]:
+    """Call metadata carrying a bearer token (empty without one)."""
+    return (("authorization", f"Bearer {token}"),) if token else ()
+
+
 class RefinerClient:
-    """Blocking client; every call carries a deadline (`timeout_s`)."""
+    """Blocking client; every call carries a deadline (`timeout_s`) and, if given, a bearer token. By default
+    the channel balances over all resolved addresses and skips backends whose readiness is NOT_SERVING
+    (`SERVICE_CONFIG`); `balanced=False` gives a plain single-connection channel."""
 
     def __init__(
         self,
@@ -102,22 +123,28 @@ class RefinerClient:
         timeout_s: float = 5.0,
         creds: grpc.ChannelCredentials | None = None,
         max_message_bytes: int = DEFAULT_MAX_MESSAGE_BYTES,
+        token: str | None = None,
+        balanced: bool = True,
     ) -> None:
-        opts = channel_options(max_message_bytes)
+        opts = channel_options(max_message_bytes, balanced)
         self.channel = (
             grpc.secure_channel(target, creds, opts) if creds else grpc.insecure_channel(target, opts)
         )
         self.stub = pb_grpc.RefinerServiceStub(self.channel)
         self.timeout_s = timeout_s
+        self.metadata = token_metadata(token)
 
     def refine(self, scenes: Sequence[pb.Scene]) -> pb.RefineResponse:
-        return self.stub.Refine(pb.RefineRequest(scenes=scenes), timeout=self.timeout_s)
+        req = pb.RefineRequest(scenes=scenes)
+        return self.stub.Refine(req, timeout=self.timeout_s, metadata=self.metadata)
 
     def predict(self, scenes: Sequence[pb.Scene]) -> pb.PredictResponse:
-        return self.stub.Predict(pb.PredictRequest(scenes=scenes), timeout=self.timeout_s)
+        req = pb.PredictRequest(scenes=scenes)
+        return self.stub.Predict(req, timeout=self.timeout_s, metadata=self.metadata)
 
     def model_info(self) -> pb.GetModelInfoResponse:
-        return self.stub.GetModelInfo(pb.GetModelInfoRequest(), timeout=self.timeout_s)
+        req = pb.GetModelInfoRequest()
+        return self.stub.GetModelInfo(req, timeout=self.timeout_s, metadata=self.metadata)
 
     def close(self) -> None:
         self.channel.close()

@@ -91,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
 
     scenes = load_scenes(args.data_root, args.recording, args.scenes, args.cache_dir)
     creds = credentials(args.tls_ca, args.tls_cert, args.tls_key) if args.tls_ca else None
-    with RefinerClient(args.target, timeout_s=args.timeout_s, creds=creds) as client:
+    token = Path(args.token_file).read_text().strip() if args.token_file else None
+    with RefinerClient(args.target, timeout_s=args.timeout_s, creds=creds, token=token) as client:
         t0 = time.perf_counter()
         if args.command == "refine":
             modes, _ = baseline_modes(scenes, args.model_dir)
@@ -140,4 +141,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         p.add_argument("--tls-ca", help="CA bundle: enables TLS")
         p.add_argument("--tls-cert", help="client certificate (mTLS)")
         p.add_argument("--tls-key", help="client key (mTLS)")
+        p.add_argument("--token-file", help="file holding the bearer token to send (authorization metadata)")
         p.set_defaults(func=run)

@@ -18,9 +18,9 @@ from service._proto import refiner_pb2 as pb
 K, T, H = io_spec.NUM_MODES, io_spec.FUT_STEPS, io_spec.HIST_STEPS
 P, C = io_spec.LANE_POINTS, io_spec.LANE_ATTR_DIM
 MODE_FLOATS = K * T * 2
-MAX_ABS_COORD = 1.0e5  # metres; larger values are not a scene frame in metres (or lose float32 precision)
-DEFAULT_LANE_WIDTH = 3.5  # metres
+MAX_ABS_COORD, MAX_SIZE_M = io_spec.MAX_ABS_COORD, io_spec.MAX_SIZE_M
 MAX_VIOLATIONS = 8  # per scene
+POSE_FIELDS = ("x", "y", "heading")
 
 
 @dataclass
@@ -76,19 +76,56 @@ def _length_message(field: str, got: int, want: int, what: str) -> str:
     return f"expected {want} floats ({what}), got {got}"
 
 
+def _bad_coord(v: float) -> str:
+    return "non-finite value" if not np.isfinite(v) else f"|value| > {MAX_ABS_COORD:g} m (metres expected)"
+
+
 def _check_values(arr: np.ndarray, path: str, field: str, index_div: int) -> None:
     """Raise Invalid naming `field[flat index // index_div]` at each non-finite or huge value (a few)."""
     bad = ~np.isfinite(arr) | (np.abs(arr) > MAX_ABS_COORD)
     if not bad.any():
         return
-    violations = []
-    for row, col in np.argwhere(bad)[:MAX_VIOLATIONS]:
-        v = arr[row, col]
-        desc = (
-            "non-finite value" if not np.isfinite(v) else f"|value| > {MAX_ABS_COORD:g} m (metres expected)"
+    raise Invalid(
+        [
+            (f"{path}.agents[{row}].{field}[{col // index_div}]", _bad_coord(arr[row, col]))
+            for row, col in np.argwhere(bad)[:MAX_VIOLATIONS]
+        ]
+    )
+
+
+def _check_pose(pose: np.ndarray, path: str) -> None:
+    """(A, 3) x, y, heading: finite and within MAX_ABS_COORD; violations name the proto fields."""
+    bad = ~np.isfinite(pose) | (np.abs(pose) > MAX_ABS_COORD)
+    if bad.any():
+        raise Invalid(
+            [
+                (f"{path}.agents[{row}].{POSE_FIELDS[col]}", _bad_coord(pose[row, col]))
+                for row, col in np.argwhere(bad)[:MAX_VIOLATIONS]
+            ]
         )
-        violations.append((f"{path}.agents[{row}].{field}[{col // index_div}]", desc))
-    raise Invalid(violations)
+
+
+def _check_sizes(agents: Sequence[pb.Agent], path: str) -> None:
+    """Optional length / width: finite, > 0 and <= MAX_SIZE_M where set."""
+    violations = []
+    for i, a in enumerate(agents):
+        for name in ("length", "width"):
+            if a.HasField(name) and not 0.0 < getattr(a, name) <= MAX_SIZE_M:  # NaN fails the comparison
+                violations.append((f"{path}.agents[{i}].{name}", f"must be in (0, {MAX_SIZE_M:g}] m"))
+    if violations:
+        raise Invalid(violations[:MAX_VIOLATIONS])
+
+
+def check_probs(values: Sequence[float], field: str) -> None:
+    """Optional mode probabilities: none, or K finite values in [0, 1]."""
+    if not len(values):
+        return
+    if len(values) != K:
+        raise Invalid([(field, f"expected {K} mode probabilities or none, got {len(values)}")])
+    arr = np.array(values, np.float64)
+    ok = (arr >= 0.0) & (arr <= 1.0)  # NaN fails both
+    if not ok.all():
+        raise Invalid([(f"{field}[{_first_bad(~ok)}]", "must be a finite probability in [0, 1]")])
 
 
 def _agents(scene: pb.Scene, path: str, need_modes: bool, need_history: bool) -> tuple[np.ndarray, ...]:
@@ -105,7 +142,10 @@ def _agents(scene: pb.Scene, path: str, need_modes: bool, need_history: bool) ->
         i = int(np.flatnonzero(ids == dup)[1])
         raise Invalid([(f"{path}.agents[{i}].id", f"duplicate agent id {dup}")])
     pose = np.array([(a.x, a.y, a.heading) for a in agents], dtype=np.float32)
-    _check_values(pose, path, "pose", 1)
+    _check_pose(pose, path)
+    _check_sizes(agents, path)
+    for i, a in enumerate(agents):
+        check_probs(a.mode_probs, f"{path}.agents[{i}].mode_probs")
     modes = None
     if need_modes:
         flat = _packed(agents, "modes_xy", MODE_FLOATS, path, f"K*T*2 = {K}*{T}*2 for Refine")
@@ -161,6 +201,7 @@ def _reindex(field: str, rows: np.ndarray) -> str:
 
 
 def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
+    """Validate, cut and resample the lanes; the piece count is checked before any resampling."""
     lanes = scene.lanes
     if len(lanes) > io_spec.MAX_LANES:
         raise Invalid([(f"{path}.lanes", f"{len(lanes)} lanes > limit {io_spec.MAX_LANES}")])
@@ -170,6 +211,13 @@ def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
     bad = (counts < 4) | (counts % 2 == 1)
     if bad.any():
         raise Invalid([(f"{path}.lanes[{_first_bad(bad)}].points_xy", "need [N][2] floats with N >= 2")])
+    if counts.sum() // 2 > io_spec.MAX_LANE_POINTS_PER_SCENE:
+        limit = io_spec.MAX_LANE_POINTS_PER_SCENE
+        raise Invalid([(f"{path}.lanes", f"{counts.sum() // 2} lane points > limit {limit} per scene")])
+    attr = lane_attributes(lanes)
+    bad_width = ~((attr[:, 0] > 0) & (attr[:, 0] <= MAX_SIZE_M))  # NaN and +-Inf fail
+    if bad_width.any():
+        raise Invalid([(f"{path}.lanes[{_first_bad(bad_width)}].width", f"must be in (0, {MAX_SIZE_M:g}] m")])
     pts = np.fromiter(
         itertools.chain.from_iterable(ln.points_xy for ln in lanes), np.float32, count=int(counts.sum())
     ).reshape(-1, 2)
@@ -177,20 +225,18 @@ def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
     if not fin.all():
         lane_of = np.repeat(np.arange(len(lanes)), counts // 2)
         raise Invalid([(f"{path}.lanes[{lane_of[_first_bad(~fin)]}].points_xy", "non-finite or huge value")])
-    attr = lane_attributes(lanes)
-    if not (np.isfinite(attr[:, 0]) & (attr[:, 0] > 0)).all():
-        raise Invalid([(f"{path}.lanes[{_first_bad(~(attr[:, 0] > 0))}].width", "must be finite and > 0")])
-    pieces, lane_of_piece = cut_and_resample(pts.astype(np.float64), counts // 2)
-    if len(pieces) > io_spec.MAX_LANES:
+    arc = arc_lengths(pts.astype(np.float64), counts // 2)
+    n_pieces = int(arc.pieces.sum())
+    if n_pieces > io_spec.MAX_LANES:
         raise Invalid(
             [
                 (
                     f"{path}.lanes",
-                    f"{len(pieces)} lane pieces of <= {io_spec.LANE_MAX_LENGTH:g} m "
-                    f"> limit {io_spec.MAX_LANES}",
+                    f"{n_pieces} lane pieces of <= {io_spec.LANE_MAX_LENGTH:g} m > limit {io_spec.MAX_LANES}",
                 )
             ]
         )
+    pieces, lane_of_piece = cut_and_resample(pts.astype(np.float64), counts // 2, arc)
     return pieces.astype(np.float32), attr[lane_of_piece]
 
 
@@ -199,7 +245,7 @@ def lane_attributes(lanes: Sequence[pb.Lane]) -> np.ndarray:
     raw = np.array(
         [
             (
-                ln.width if ln.HasField("width") else DEFAULT_LANE_WIDTH,
+                ln.width if ln.HasField("width") else io_spec.DEFAULT_LANE_WIDTH,
                 ln.one_way,
                 ln.intersection,
                 ln.subtype,
@@ -216,26 +262,47 @@ def lane_attributes(lanes: Sequence[pb.Lane]) -> np.ndarray:
     return attr
 
 
-def cut_and_resample(points: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Cut each polyline into equal pieces of at most LANE_MAX_LENGTH and resample each to P points.
+@dataclass(frozen=True)
+class ArcLengths:
+    """Per-point arc length along its lane and the lanes' piece counts (see `arc_lengths`)."""
 
-    Same result as `model.data.polyline.cut_and_resample` per lane, for all lanes at once.
+    lane: np.ndarray  # (N,) lane index of each point
+    starts: np.ndarray  # (M,) index of each lane's first point
+    local: np.ndarray  # (N,) arc length within the lane (metres)
+    total: np.ndarray  # (M,) lane lengths
+    pieces: np.ndarray  # (M,) pieces of at most LANE_MAX_LENGTH per lane (>= 1)
 
-    Args:
-        points: (N, 2) all lanes' points concatenated; counts: (M,) points per lane (>= 2 each).
 
-    Returns:
-        pieces (Q, P, 2) and lane index of each piece (Q,).
-    """
+def arc_lengths(points: np.ndarray, counts: np.ndarray) -> ArcLengths:
+    """Arc lengths of all lanes at once; points (N, 2) concatenated, counts (M,) points per lane (>= 2)."""
     lane = np.repeat(np.arange(len(counts)), counts)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
     seg = np.concatenate([[0.0], seg])
     seg[starts] = 0.0  # no segment across lanes
     cum = np.cumsum(seg)
-    local = cum - cum[starts][lane]  # arc length within each lane
+    local = cum - cum[starts][lane]
     total = local[starts + counts - 1]
-    n_pieces = np.maximum(1, np.ceil(total / io_spec.LANE_MAX_LENGTH - 1e-9)).astype(np.int64)
+    pieces = np.maximum(1, np.ceil(total / io_spec.LANE_MAX_LENGTH - 1e-9)).astype(np.int64)
+    return ArcLengths(lane, starts, local, total, pieces)
+
+
+def cut_and_resample(
+    points: np.ndarray, counts: np.ndarray, arc: ArcLengths | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cut each polyline into equal pieces of at most LANE_MAX_LENGTH and resample each to P points.
+
+    Same result as `model.data.polyline.cut_and_resample` per lane, for all lanes at once.
+
+    Args:
+        points: (N, 2) all lanes' points concatenated; counts: (M,) points per lane (>= 2 each);
+        arc: `arc_lengths(points, counts)` when already computed (e.g. to check the piece count first).
+
+    Returns:
+        pieces (Q, P, 2) and lane index of each piece (Q,).
+    """
+    a = arc or arc_lengths(points, counts)
+    lane, starts, local, total, n_pieces = a.lane, a.starts, a.local, a.total, a.pieces
     piece_lane = np.repeat(np.arange(len(counts)), n_pieces)
     piece_idx = np.arange(len(piece_lane)) - np.repeat(np.cumsum(n_pieces) - n_pieces, n_pieces)
     step = (total / n_pieces)[piece_lane]
@@ -255,6 +322,7 @@ def cut_and_resample(points: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray
 def decode_scene(scene: pb.Scene, index: int, need_modes: bool, need_history: bool) -> SceneArrays:
     """Validate and decode `scenes[index]`; raises Invalid with field paths."""
     path = f"scenes[{index}]"
+    check_probs(scene.mode_probs, f"{path}.mode_probs")
     ids, pose, modes, hist_xy, hist_mask = _agents(scene, path, need_modes, need_history)
     lanes, lane_attr = _lanes(scene, path)
     return SceneArrays(ids, pose, modes, hist_xy, hist_mask, lanes, lane_attr)

@@ -22,6 +22,19 @@ class ServiceConfig:
         is refused by the library with RESOURCE_EXHAUSTED before it reaches our code.
     drain_delay_s: on SIGTERM, time between readiness NOT_SERVING and refusing new work (lets probes
         and load balancers see NOT_SERVING first).
+    max_queue_wait_ms: a request is shed (RESOURCE_EXHAUSTED) when the work already queued or running is
+        estimated to take longer than this; bounds the latency of admitted requests under overload.
+    metrics_host: bind address of /metrics (empty = `host`), e.g. 127.0.0.1 for a local scraper only.
+    token_file: bearer tokens, one per line (`#` comments); set, every RPC but health needs
+        `authorization: Bearer <token>` (e.g. a Kubernetes Secret mounted as a file).
+    tls_client_allow: with mTLS, comma-separated client identities (certificate common name or a DNS/URI
+        subject alternative name) allowed to call; empty = any certificate signed by tls_client_ca.
+    health_port: a second, plaintext listener with grpc.health.v1 only (kubelet's native gRPC probes cannot
+        speak TLS or send tokens); negative = none, 0 = any free port.
+    reflection: gRPC server reflection (grpcurl without the proto); off unless asked for.
+    max_concurrent_streams: RPCs in flight per HTTP/2 connection.
+    max_connection_age_s / max_connection_age_grace_s: connections are closed (GOAWAY) after this age, with
+        this grace for their RPCs, so clients re-resolve and spread over replicas; 0 = no limit.
     """
 
     host: str = "127.0.0.1"
@@ -35,6 +48,7 @@ class ServiceConfig:
     max_batch_agents: int = 1024
     max_queue_delay_ms: float = 2.0
     max_queue: int = 256
+    max_queue_wait_ms: float = 50.0
     grace_s: float = 10.0
     drain_delay_s: float = 0.0
     max_message_bytes: int = 32 * 1024 * 1024
@@ -42,10 +56,19 @@ class ServiceConfig:
     tls_cert: Path | None = None
     tls_key: Path | None = None
     tls_client_ca: Path | None = None
+    tls_client_allow: str = ""
+    token_file: Path | None = None
+    metrics_host: str = ""
+    health_port: int = -1
+    reflection: bool = False
+    max_concurrent_streams: int = 64
+    max_connection_age_s: float = 300.0
+    max_connection_age_grace_s: float = 30.0
 
     def __post_init__(self) -> None:
         _check(0 <= self.port <= 65535, "port must be in 0..65535")
         _check(self.metrics_port <= 65535, "metrics_port must be <= 65535")
+        _check(self.health_port <= 65535, "health_port must be <= 65535")
         for name in (
             "intra_op_threads",
             "inter_op_threads",
@@ -54,20 +77,31 @@ class ServiceConfig:
             "max_batch_agents",
             "max_queue",
             "max_message_bytes",
+            "max_concurrent_streams",
         ):
             _check(getattr(self, name) >= 1, f"{name} must be >= 1")
         _check(self.max_queue_delay_ms >= 0, "max_queue_delay_ms must be >= 0")
+        _check(self.max_queue_wait_ms > 0, "max_queue_wait_ms must be > 0")
         _check(self.grace_s >= 0 and self.drain_delay_s >= 0, "grace_s and drain_delay_s must be >= 0")
         _check((self.tls_cert is None) == (self.tls_key is None), "tls_cert and tls_key go together")
         _check(
             self.tls_client_ca is None or self.tls_cert is not None, "tls_client_ca needs tls_cert/tls_key"
         )
-        for p in (self.tls_cert, self.tls_key, self.tls_client_ca):
-            _check(p is None or Path(p).is_file(), f"TLS file not found: {p}")
+        _check(
+            self.max_connection_age_s >= 0 and self.max_connection_age_grace_s >= 0,
+            "max_connection_age_s and max_connection_age_grace_s must be >= 0",
+        )
+        _check(not self.tls_client_allow or self.tls_client_ca is not None, "tls_client_allow needs tls_client_ca")
+        for p in (self.tls_cert, self.tls_key, self.tls_client_ca, self.token_file):
+            _check(p is None or Path(p).is_file(), f"file not found: {p}")
 
     @property
     def tls(self) -> bool:
         return self.tls_cert is not None
+
+    @property
+    def client_allow(self) -> frozenset[str]:
+        return frozenset(x.strip() for x in self.tls_client_allow.split(",") if x.strip())
 
 
 def _check(ok: bool, message: str) -> None:

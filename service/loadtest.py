@@ -1,9 +1,14 @@
-"""`srefiner loadtest`: a bounded grpc.aio closed loop (C workers, fixed duration) against Refine.
+"""`srefiner loadtest`: bounded grpc.aio load against Refine, closed loop (C workers) or open loop (--rate).
 
 Requests are serialised once up front and sent as raw bytes, so the client spends its CPU on gRPC only.
 Scenes: real ones from --data-root (modes from the baseline ONNX in --model-dir), or --synthetic.
-Report JSON: requests, scenes, errors {CODE: n} (RPC codes, and "scene:CODE" for per-scene statuses),
+Closed-loop report: requests, scenes, errors {CODE: n} (RPC codes, and "scene:CODE" for per-scene statuses),
 throughput_scenes_per_s, latency_ms {p50, p90, p99, max}, plus the settings.
+Open loop (`--rate R`: R requests per second, Poisson or fixed arrivals, independent of the answers, so
+overload is offered rather than self-limited): codes, goodput (OK scenes per second), latency of admitted
+(OK) requests, latency of the server's refusals (RESOURCE_EXHAUSTED, and DEADLINE_EXCEEDED answered before
+the client deadline), per-second OK/refused counts, and after the load a recovery probe (1-scene requests
+every 50 ms: seconds until every later one succeeds).
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ async def run_load(
     duration_s: float,
     timeout_s: float = 1.0,
     max_requests: int = 1_000_000,
+    metadata: tuple = (),
 ) -> dict[str, Any]:
     """Closed loop: each worker sends, waits, repeats until `duration_s` or `max_requests` in total."""
     latencies: list[float] = []
@@ -59,7 +65,7 @@ async def run_load(
                 body = requests[(i + w) % len(requests)]
                 t0 = time.perf_counter()
                 try:
-                    raw = await call(body, timeout=timeout_s)
+                    raw = await call(body, timeout=timeout_s, metadata=metadata)
                 except grpc.aio.AioRpcError as e:
                     errors[e.code().name] += 1
                     continue
@@ -85,6 +91,103 @@ async def run_load(
     }
 
 
+def _pct(values: list[float]) -> dict[str, float]:
+    arr = np.asarray(values) * 1e3 if values else np.full(1, np.nan)
+    return {"n": len(values), "p50": float(np.percentile(arr, 50)), "p99": float(np.percentile(arr, 99))}
+
+
+async def run_open_loop(
+    target: str,
+    requests: list[bytes],
+    rate: float,
+    duration_s: float,
+    timeout_s: float = 1.0,
+    poisson: bool = True,
+    seed: int = 0,
+    metadata: tuple = (),
+    recovery_s: float = 3.0,
+    max_inflight: int = 20_000,
+) -> dict[str, Any]:
+    """Offer `rate` requests/s for `duration_s` whatever the answers; then probe recovery."""
+    rng = np.random.default_rng(seed)
+    codes: Counter[str] = Counter()
+    ok_lat: list[float] = []
+    refused_lat: list[float] = []
+    per_s: dict[int, Counter[str]] = {}
+    ok_scenes = 0
+    async with grpc.aio.insecure_channel(target, options=channel_options()) as ch:
+        call = ch.unary_unary(METHOD)
+        await ch.channel_ready()
+        t_start = time.perf_counter()
+
+        async def one(i: int) -> None:
+            nonlocal ok_scenes
+            t0 = time.perf_counter()
+            sec = per_s.setdefault(int(t0 - t_start), Counter())
+            try:
+                raw = await call(requests[i % len(requests)], timeout=timeout_s, metadata=metadata)
+            except grpc.aio.AioRpcError as e:
+                dt = time.perf_counter() - t0
+                codes[e.code().name] += 1
+                refused = e.code() == grpc.StatusCode.RESOURCE_EXHAUSTED or (
+                    e.code() == grpc.StatusCode.DEADLINE_EXCEEDED and dt < 0.9 * timeout_s
+                )
+                if refused:
+                    refused_lat.append(dt)
+                sec["refused" if refused else e.code().name] += 1
+                return
+            ok_lat.append(time.perf_counter() - t0)
+            codes["OK"] += 1
+            sec["OK"] += 1
+            ok_scenes += sum(1 for r in pb.RefineResponse.FromString(raw).results if r.status.code == 0)
+
+        tasks: set[asyncio.Task[None]] = set()
+        next_t, i = 0.0, 0
+        while next_t < duration_s:
+            delay = t_start + next_t - time.perf_counter()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            if len(tasks) < max_inflight:
+                task = asyncio.ensure_future(one(i))
+                tasks.add(task)
+                task.add_done_callback(tasks.discard)
+            else:
+                codes["client_dropped"] += 1
+            i += 1
+            next_t += rng.exponential(1.0 / rate) if poisson else 1.0 / rate
+        await asyncio.gather(*tasks)
+        wall = time.perf_counter() - t_start
+        recovery = await _recovery(call, requests[0], timeout_s, metadata, recovery_s)
+    return {
+        "mode": "open_loop",
+        "offered_rps": rate,
+        "arrivals": "poisson" if poisson else "fixed",
+        "sent": i,
+        "codes": dict(codes),
+        "wall_s": wall,
+        "goodput_scenes_per_s": ok_scenes / duration_s,
+        "ok_latency_ms": _pct(ok_lat),
+        "refused_latency_ms": _pct(refused_lat),
+        "per_second": [dict(per_s.get(k, {})) for k in range(int(duration_s) + 1)],
+        "recovery": recovery,
+    }
+
+
+async def _recovery(call: Any, body: bytes, timeout_s: float, metadata: tuple, seconds: float) -> dict[str, Any]:
+    """1-scene requests every 50 ms for `seconds`: when did the last failure happen (seconds after the load)."""
+    t0, last_fail, n, ok = time.perf_counter(), None, 0, 0
+    while time.perf_counter() - t0 < seconds:
+        t = time.perf_counter()
+        try:
+            await call(body, timeout=timeout_s, metadata=metadata)
+            ok += 1
+        except grpc.aio.AioRpcError:
+            last_fail = time.perf_counter() - t0
+        n += 1
+        await asyncio.sleep(max(0.0, 0.05 - (time.perf_counter() - t)))
+    return {"probes": n, "ok": ok, "recovered_after_s": 0.0 if last_fail is None else round(last_fail, 3)}
+
+
 def _scenes(args: argparse.Namespace) -> list[pb.Scene]:
     if args.synthetic:
         from service.client import scene_to_proto
@@ -108,12 +211,24 @@ def _scenes(args: argparse.Namespace) -> list[pb.Scene]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from service.client import token_metadata
+
     scenes = _scenes(args)
     requests = build_requests(scenes, args.scenes_per_request)
-    report = asyncio.run(run_load(args.target, requests, args.concurrency, args.duration, args.timeout_s))
+    metadata = token_metadata(Path(args.token_file).read_text().strip() if args.token_file else None)
+    if args.rate:
+        report = asyncio.run(
+            run_open_loop(args.target, requests, args.rate, args.duration, args.timeout_s,
+                          args.arrivals == "poisson", metadata=metadata)
+        )
+    else:
+        report = asyncio.run(run_load(args.target, requests, args.concurrency, args.duration, args.timeout_s,
+                                      metadata=metadata))
     report |= {
         "target": args.target,
-        "concurrency": args.concurrency,
+        "concurrency": None if args.rate else args.concurrency,
         "duration_s": args.duration,
         "scenes_per_request": args.scenes_per_request,
         "source": "synthetic" if args.synthetic else f"{args.recording} ({len(scenes)} scenes)",
@@ -142,5 +257,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=10.0, help="seconds (bounded)")
     p.add_argument("--scenes-per-request", type=int, default=1)
     p.add_argument("--timeout-s", type=float, default=1.0, help="per-RPC deadline")
+    p.add_argument("--rate", type=float, help="open loop: offered requests per second (else closed loop)")
+    p.add_argument("--arrivals", choices=("poisson", "fixed"), default="poisson", help="open-loop arrivals")
+    p.add_argument("--token-file", help="file holding the bearer token to send")
     p.add_argument("--report", help="write the JSON report here")
     p.set_defaults(func=run)

@@ -26,7 +26,9 @@ LATENCY_BUCKETS = (
     2.5,
 )
 AGENT_BUCKETS = ((8, "1-8"), (16, "9-16"), (32, "17-32"), (64, "33-64"), (128, "65-128"))
-REJECT_REASONS = ("queue_full", "deadline", "cancelled", "invalid", "too_large")
+REJECT_REASONS = (
+    "queue_full", "busy", "deadline", "cancelled", "invalid", "too_large", "unauthenticated", "permission_denied"
+)
 
 SCENE_LATENCY = Histogram(
     "srefiner_scene_latency_seconds",
@@ -66,7 +68,8 @@ INFLIGHT = Gauge("srefiner_inflight_requests", "RPCs being handled")
 REQUESTS = Counter("srefiner_requests_total", "RPCs by method and final gRPC code", ["method", "code"])
 REJECTIONS = Counter(
     "srefiner_rejections_total",
-    "Refused work: queue_full/deadline/cancelled per request, invalid per scene, too_large per request",
+    "Refused work: queue_full/busy/deadline/cancelled/too_large/unauthenticated/permission_denied per request, "
+    "invalid per scene",
     ["reason"],
 )
 NONFINITE = Counter(

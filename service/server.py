@@ -1,12 +1,12 @@
-"""grpc.aio server wiring and lifecycle: health, reflection, TLS, metrics, model loading, drain.
+"""grpc.aio server wiring and lifecycle: health, reflection (opt-in), TLS/mTLS, tokens, metrics, loading, drain.
 
 Health service names (grpc.health.v1): "" and "srefiner.v1.RefinerService" are READINESS (NOT_SERVING
 until both models are loaded, contract-checked and warmed; NOT_SERVING again as soon as draining
 starts); "liveness" is SERVING once the server runs and stays SERVING while draining.
 
 Shutdown (SIGTERM/SIGINT): readiness NOT_SERVING and srefiner_ready=0 -> wait drain_delay_s -> refuse new
-RPCs with UNAVAILABLE -> wait (at most grace_s) for every accepted RPC to finish -> server.stop(rest of
-grace) -> every health name NOT_SERVING.
+RPCs with UNAVAILABLE -> wait (at most grace_s) for every accepted RPC to finish -> STATUS_FLUSH_S for the
+last refusals to reach their clients -> server.stop(rest of grace) -> every health name NOT_SERVING.
 """
 
 from __future__ import annotations
@@ -25,12 +25,12 @@ from grpc_reflection.v1alpha import reflection
 
 from service import metrics as m
 from service._proto import refiner_pb2 as pb
-from service._proto import refiner_pb2_grpc as pb_grpc
+from service.auth import TokenCheck, TokenInterceptor, read_tokens
 from service.batcher import BatchLimits, MicroBatcher
 from service.config import ServiceConfig
 from service.engine import Engine
 from service.pipeline import predict_batch, refine_batch
-from service.servicer import RefinerServicer, ServingState
+from service.servicer import RefinerServicer, ServingState, add_to_server
 
 log = logging.getLogger("srefiner.service")
 SERVICE_NAME = pb.DESCRIPTOR.services_by_name["RefinerService"].full_name
@@ -38,6 +38,7 @@ READINESS_NAMES = ("", SERVICE_NAME)
 LIVENESS_NAME = "liveness"
 SERVING = health_pb2.HealthCheckResponse.SERVING
 NOT_SERVING = health_pb2.HealthCheckResponse.NOT_SERVING
+STATUS_FLUSH_S = 0.2  # between refusing new work and stopping the server
 
 
 def _credentials(cfg: ServiceConfig) -> grpc.ServerCredentials:
@@ -53,10 +54,15 @@ class RefinerServer:
 
     def __init__(self, cfg: ServiceConfig) -> None:
         self.cfg = cfg
-        self.state = ServingState(max_message_bytes=cfg.max_message_bytes)
-        self.health = health.aio.HealthServicer()
         self.executor = ThreadPoolExecutor(cfg.inference_workers, thread_name_prefix="srefiner-infer")
+        self.decoder = ThreadPoolExecutor(1, thread_name_prefix="srefiner-decode")
+        self.state = ServingState(
+            max_message_bytes=cfg.max_message_bytes, decoder=self.decoder, client_allow=cfg.client_allow
+        )
+        self.health = health.aio.HealthServicer()
         self.port = 0
+        self.health_port: int | None = None
+        self._health_server: grpc.aio.Server | None = None
         self.metrics_port: int | None = None
         self._metrics_server: object | None = None
         self._server: grpc.aio.Server | None = None
@@ -69,13 +75,21 @@ class RefinerServer:
             ("grpc.max_receive_message_length", cfg.max_message_bytes),
             ("grpc.max_send_message_length", cfg.max_message_bytes),
             ("grpc.so_reuseport", 0),
+            ("grpc.max_concurrent_streams", cfg.max_concurrent_streams),
         ]
-        self._server = server = grpc.aio.server(options=opts)
-        pb_grpc.add_RefinerServiceServicer_to_server(RefinerServicer(self.state), server)
+        if cfg.max_connection_age_s > 0:
+            opts += [
+                ("grpc.max_connection_age_ms", int(cfg.max_connection_age_s * 1e3)),
+                ("grpc.max_connection_age_grace_ms", int(cfg.max_connection_age_grace_s * 1e3)),
+            ]
+        interceptors = [TokenInterceptor(TokenCheck(read_tokens(cfg.token_file)))] if cfg.token_file else []
+        self._server = server = grpc.aio.server(options=opts, interceptors=interceptors)
+        add_to_server(RefinerServicer(self.state), server)
         health_pb2_grpc.add_HealthServicer_to_server(self.health, server)
-        reflection.enable_server_reflection(
-            (SERVICE_NAME, health.SERVICE_NAME, reflection.SERVICE_NAME), server
-        )
+        if cfg.reflection:
+            reflection.enable_server_reflection(
+                (SERVICE_NAME, health.SERVICE_NAME, reflection.SERVICE_NAME), server
+            )
         address = f"{cfg.host}:{cfg.port}"
         self.port = (
             server.add_secure_port(address, _credentials(cfg))
@@ -86,9 +100,16 @@ class RefinerServer:
             await self.health.set(name, NOT_SERVING)
         m.READY.set(0)
         await server.start()
+        if cfg.health_port >= 0:  # plaintext, health only: for kubelet probes when the main port needs TLS/tokens
+            self._health_server = grpc.aio.server(options=[("grpc.so_reuseport", 0)])
+            health_pb2_grpc.add_HealthServicer_to_server(self.health, self._health_server)
+            self.health_port = self._health_server.add_insecure_port(f"{cfg.host}:{cfg.health_port}")
+            await self._health_server.start()
         await self.health.set(LIVENESS_NAME, SERVING)
         if cfg.metrics_port >= 0:
-            self._metrics_server, self.metrics_port = m.serve_metrics(cfg.host, cfg.metrics_port)
+            self._metrics_server, self.metrics_port = m.serve_metrics(
+                cfg.metrics_host or cfg.host, cfg.metrics_port
+            )
         self._loading = asyncio.get_running_loop().create_task(self._load())
         log.info("listening on %s:%d (metrics %s)", cfg.host, self.port, self.metrics_port)
         return self.port
@@ -123,6 +144,7 @@ class RefinerServer:
             cfg.max_queue_delay_ms / 1e3,
             cfg.max_queue,
             cfg.inference_workers,
+            cfg.max_queue_wait_ms / 1e3,
         )
         st = self.state
         st.engine = engine
@@ -155,16 +177,18 @@ class RefinerServer:
                 await asyncio.wait_for(st.idle.wait(), max(0.0, cfg.grace_s - (time.monotonic() - t0)))
             except TimeoutError:
                 log.warning("grace period over with %d RPCs in flight", st.inflight)
+        # Refusals (UNAVAILABLE) leave the handler before their status is on the wire; stopping at once would
+        # cancel them (CANCELLED, which clients do not retry): give the last ones time to flush.
+        await asyncio.sleep(STATUS_FLUSH_S)
         await self._server.stop(max(0.0, cfg.grace_s - (time.monotonic() - t0)))
         await self.health.enter_graceful_shutdown()
+        if self._health_server is not None:
+            await self._health_server.stop(0)
         for b in (st.refine, st.predict):
             if b is not None:
                 await b.close()
         self.executor.shutdown(wait=False, cancel_futures=True)
+        self.decoder.shutdown(wait=False, cancel_futures=True)
         if self._metrics_server is not None:
             self._metrics_server.shutdown()  # type: ignore[attr-defined]
         log.info("stopped after %.2f s drain", time.monotonic() - t0)
-
-    async def wait_stopped(self) -> None:
-        assert self._server is not None
-        await self._server.wait_for_termination()

@@ -1,20 +1,30 @@
-"""RefinerService adapter: validate/decode -> micro-batcher -> encode; errors -> status codes in one place."""
+"""RefinerService adapter: parse -> validate/decode -> micro-batcher -> encode; errors -> status codes in one place.
+
+Requests are parsed by a tolerant deserializer (`add_to_server`): bytes that are not a valid message (truncated,
+bit-flipped, invalid UTF-8 in a string) reach the handler as `Unparsable` and are answered INVALID_ARGUMENT
+instead of the library's UNKNOWN. Order per request: ready? -> queue full? (RESOURCE_EXHAUSTED before any
+decoding) -> scene count and request size limits -> per-scene decode (on a worker thread for large requests)
+-> batcher -> encode.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
+from typing import Any
 
 import grpc
 import onnxruntime as ort
+from google.protobuf.message import DecodeError
 
 from model import io_spec
 from service import codec
 from service import metrics as m
 from service._proto import refiner_pb2 as pb
-from service._proto import refiner_pb2_grpc as pb_grpc
+from service.auth import allowed
 from service.batcher import MicroBatcher
 from service.engine import Engine, ModelMeta
 from service.errors import ServiceError
@@ -27,6 +37,43 @@ OK, INVALID, INTERNAL = (
 )
 NO_DEADLINE_S = 1.0e6  # time_remaining() above this means "no deadline"
 DEADLINE_SLACK_S = 0.005  # a cancellation this close to the deadline is the deadline firing
+INLINE_DECODE_BYTES = 256 * 1024  # larger requests are decoded on a worker thread, off the event loop
+
+
+@dataclass(frozen=True)
+class Unparsable:
+    """What the tolerant deserializer hands over for bytes that are not a valid request message."""
+
+    error: str
+
+
+def _tolerant(message_type: Any) -> Callable[[bytes], Any]:
+    def parse(data: bytes) -> Any:
+        try:
+            return message_type.FromString(data)
+        except (DecodeError, ValueError, UnicodeDecodeError) as e:
+            return Unparsable(str(e) or type(e).__name__)
+
+    return parse
+
+
+def add_to_server(servicer: RefinerServicer, server: grpc.aio.Server) -> None:
+    """Register RefinerService like the generated `add_RefinerServiceServicer_to_server`, but with tolerant
+    request parsing for Refine and Predict."""
+    handlers = {
+        "Refine": grpc.unary_unary_rpc_method_handler(
+            servicer.Refine, _tolerant(pb.RefineRequest), pb.RefineResponse.SerializeToString
+        ),
+        "Predict": grpc.unary_unary_rpc_method_handler(
+            servicer.Predict, _tolerant(pb.PredictRequest), pb.PredictResponse.SerializeToString
+        ),
+        "GetModelInfo": grpc.unary_unary_rpc_method_handler(
+            servicer.GetModelInfo, pb.GetModelInfoRequest.FromString, pb.GetModelInfoResponse.SerializeToString
+        ),
+    }
+    name = pb.DESCRIPTOR.services_by_name["RefinerService"].full_name
+    server.add_generic_rpc_handlers((grpc.method_handlers_generic_handler(name, handlers),))
+    server.add_registered_method_handlers(name, handlers)
 
 
 @dataclass
@@ -34,6 +81,8 @@ class ServingState:
     """What the servicer needs; filled by the server once models are loaded and warmed."""
 
     max_message_bytes: int
+    decoder: Executor | None = None  # thread for decoding large requests (None: always inline)
+    client_allow: frozenset[str] = frozenset()  # mTLS identities allowed to call (empty: any)
     engine: Engine | None = None
     refine: MicroBatcher | None = None
     predict: MicroBatcher | None = None
@@ -62,7 +111,7 @@ def _remaining(context: grpc.aio.ServicerContext) -> float | None:
     return None if left is None or left > NO_DEADLINE_S else max(0.0, left)
 
 
-class RefinerServicer(pb_grpc.RefinerServiceServicer):
+class RefinerServicer:
     def __init__(self, state: ServingState) -> None:
         self.state = state
 
@@ -78,6 +127,10 @@ class RefinerServicer(pb_grpc.RefinerServiceServicer):
         self, request: pb.GetModelInfoRequest, context: grpc.aio.ServicerContext
     ) -> pb.GetModelInfoResponse:
         eng = self.state.engine
+        if not allowed(context, self.state.client_allow):
+            m.REQUESTS.labels("GetModelInfo", "PERMISSION_DENIED").inc()
+            m.REJECTIONS.labels("permission_denied").inc()
+            await context.abort(grpc.StatusCode.PERMISSION_DENIED, "client certificate identity not allowed")
         if eng is None:
             m.REQUESTS.labels("GetModelInfo", "UNAVAILABLE").inc()
             await context.abort(grpc.StatusCode.UNAVAILABLE, "models not loaded yet")
@@ -94,6 +147,10 @@ class RefinerServicer(pb_grpc.RefinerServiceServicer):
             max_agents=io_spec.MAX_AGENTS,
             max_lanes=io_spec.MAX_LANES,
             max_scenes_per_request=io_spec.MAX_SCENES_PER_REQUEST,
+            max_agents_per_request=io_spec.MAX_AGENTS_PER_REQUEST,
+            max_agent_lane_pairs_per_request=io_spec.MAX_AGENT_LANE_PAIRS_PER_REQUEST,
+            max_lane_points_per_scene=io_spec.MAX_LANE_POINTS_PER_SCENE,
+            max_abs_coordinate_m=io_spec.MAX_ABS_COORD,
             max_message_bytes=self.state.max_message_bytes,
             baseline=_version(eng.baseline.meta),
             refiner=_version(eng.refiner.meta),
@@ -131,33 +188,30 @@ class RefinerServicer(pb_grpc.RefinerServiceServicer):
 
     async def _serve(self, method: str, request, context):  # noqa: ANN001
         st = self.state
+        if not allowed(context, st.client_allow):
+            raise ServiceError(
+                grpc.StatusCode.PERMISSION_DENIED, "client certificate identity not allowed", "permission_denied"
+            )
         if not st.accepting or st.engine is None:
             raise ServiceError(grpc.StatusCode.UNAVAILABLE, "not ready (loading, warming up or draining)")
-        n = len(request.scenes)
-        if n == 0:
+        if isinstance(request, Unparsable):
             raise ServiceError(
-                grpc.StatusCode.INVALID_ARGUMENT, "scenes: at least one scene is required", "invalid"
-            )
-        if n > io_spec.MAX_SCENES_PER_REQUEST:
-            raise ServiceError(
-                grpc.StatusCode.INVALID_ARGUMENT,
-                f"scenes: {n} scenes > limit {io_spec.MAX_SCENES_PER_REQUEST}",
-                "too_large",
+                grpc.StatusCode.INVALID_ARGUMENT, f"request is not a valid message: {request.error}", "invalid"
             )
         refine = method == "Refine"
+        batcher = st.refine if refine else st.predict
+        assert batcher is not None
+        batcher.check_queue(len(request.scenes))  # shed before any decoding
+        _check_request_size(request)
         results: list[pb.SceneResult] = [pb.SceneResult(scene_id=s.scene_id) for s in request.scenes]
-        valid: list[codec.SceneArrays] = []
-        where: list[int] = []
-        for i, scene in enumerate(request.scenes):
-            try:
-                valid.append(codec.decode_scene(scene, i, need_modes=refine, need_history=not refine))
-                where.append(i)
-            except codec.Invalid as e:
-                m.REJECTIONS.labels("invalid").inc()
-                results[i].status.CopyFrom(codec.status(INVALID, str(e), e.violations))
+        if st.decoder is not None and request.ByteSize() > INLINE_DECODE_BYTES:
+            loop = asyncio.get_running_loop()
+            valid, where = await loop.run_in_executor(st.decoder, _decode_all, request, results, refine)
+        else:
+            valid, where = _decode_all(request, results, refine)
+        _check_pairs(valid)
         outputs: Sequence[SceneOutput] = []
         if valid:
-            batcher = st.refine if refine else st.predict
             outputs = await batcher.submit(valid, _remaining(context))
         eng = st.engine
         for i, arr, out in zip(where, valid, outputs, strict=True):
@@ -168,6 +222,49 @@ class RefinerServicer(pb_grpc.RefinerServiceServicer):
         return pb.PredictResponse(
             results=results, baseline=_version(eng.baseline.meta), refiner=_version(eng.refiner.meta)
         ), ok_agents
+
+
+def _too_large(message: str) -> ServiceError:
+    return ServiceError(grpc.StatusCode.INVALID_ARGUMENT, message, "too_large")
+
+
+def _check_request_size(request) -> None:  # noqa: ANN001
+    """Scene count and total agents, from the parsed message alone (before decoding)."""
+    n = len(request.scenes)
+    if n == 0:
+        raise ServiceError(
+            grpc.StatusCode.INVALID_ARGUMENT, "scenes: at least one scene is required", "invalid"
+        )
+    if n > io_spec.MAX_SCENES_PER_REQUEST:
+        raise _too_large(f"scenes: {n} scenes > limit {io_spec.MAX_SCENES_PER_REQUEST}")
+    agents = sum(len(s.agents) for s in request.scenes)
+    if agents > io_spec.MAX_AGENTS_PER_REQUEST:
+        raise _too_large(f"scenes: {agents} agents in all > limit {io_spec.MAX_AGENTS_PER_REQUEST} per request")
+
+
+def _check_pairs(valid: Sequence[codec.SceneArrays]) -> None:
+    pairs = sum(s.num_agents * len(s.lanes) for s in valid)
+    if pairs > io_spec.MAX_AGENT_LANE_PAIRS_PER_REQUEST:
+        raise _too_large(
+            f"scenes: {pairs} agent x lane-piece pairs in all > limit "
+            f"{io_spec.MAX_AGENT_LANE_PAIRS_PER_REQUEST} per request"
+        )
+
+
+def _decode_all(
+    request, results: list[pb.SceneResult], refine: bool  # noqa: ANN001
+) -> tuple[list[codec.SceneArrays], list[int]]:
+    """Decode every scene; invalid ones get their INVALID_ARGUMENT status in `results` (request order)."""
+    valid: list[codec.SceneArrays] = []
+    where: list[int] = []
+    for i, scene in enumerate(request.scenes):
+        try:
+            valid.append(codec.decode_scene(scene, i, need_modes=refine, need_history=not refine))
+            where.append(i)
+        except codec.Invalid as e:
+            m.REJECTIONS.labels("invalid").inc()
+            results[i].status.CopyFrom(codec.status(INVALID, str(e), e.violations))
+    return valid, where
 
 
 def _fill(res: pb.SceneResult, arr: codec.SceneArrays, out: SceneOutput, refine: bool, eng: Engine) -> None:

@@ -58,24 +58,28 @@ spec:
             - name: metrics
               containerPort: 9464
               protocol: TCP
-          # Native gRPC probes on grpc.health.v1: "liveness" only reports that the process serves;
+            - name: health
+              containerPort: 8086
+              protocol: TCP
+          # Native gRPC probes on grpc.health.v1, on the plaintext health-only port (the gRPC port needs TLS
+          # and a token, which kubelet's probes cannot give): "liveness" only reports that the process serves;
           # the readiness name goes NOT_SERVING first on SIGTERM, so traffic drains before the listener stops.
           startupProbe:
             grpc:
-              port: 50051
+              port: 8086
               service: liveness
             periodSeconds: 2
             failureThreshold: 30
           readinessProbe:
             grpc:
-              port: 50051
+              port: 8086
               service: srefiner.v1.RefinerService
             periodSeconds: 5
             timeoutSeconds: 2
             failureThreshold: 2
           livenessProbe:
             grpc:
-              port: 50051
+              port: 8086
               service: liveness
             periodSeconds: 10
             timeoutSeconds: 3
@@ -107,8 +111,24 @@ spec:
           volumeMounts:
             - name: tmp
               mountPath: /tmp
+            - name: tls
+              mountPath: /etc/srefiner/tls
+              readOnly: true
+            - name: tokens
+              mountPath: /etc/srefiner/auth
+              readOnly: true
       volumes:
         - name: tmp
           emptyDir:
             medium: Memory
             sizeLimit: 16Mi
+        # kubectl -n srefiner create secret tls srefiner-tls --cert=server.crt --key=server.key
+        - name: tls
+          secret:
+            secretName: srefiner-tls
+            defaultMode: 0440
+        # kubectl -n srefiner create secret generic srefiner-tokens --from-file=tokens=./tokens
+        - name: tokens
+          secret:
+            secretName: srefiner-tokens
+            defaultMode: 0440

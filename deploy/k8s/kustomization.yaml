@@ -13,6 +13,7 @@ resources:
   - service-metrics.yaml
   - hpa.yaml
   - pdb.yaml
+  - networkpolicy.yaml
 images:
   - name: srefiner
     newName: localhost/srefiner

@@ -13,7 +13,6 @@ spec:
       port: 50051
       targetPort: grpc
       protocol: TCP
-      appProtocol: kubernetes.io/h2c
     - name: metrics
       port: 9464
       targetPort: metrics

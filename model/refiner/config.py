@@ -97,10 +97,21 @@ class TrainConfig:
     # baseline's in-sample modes, better than served ones). Validation always reads `pred_dir`.
     mix_pred_dir: str = ""
     mix_prob: float = 0.0
+    # Per training scene, the probability that its modes come from the physics reference (model/physics.py,
+    # computed from the batch's history) instead of the cached forecasters above: a third, much worse forecaster.
+    physics_prob: float = 0.0
+    # Validation also refines the physics reference's modes and logs them as physics_minJoint* (and
+    # physics_input_minJoint*); best.pt is still chosen on the cached forecaster's modes.
+    val_physics: bool = False
+    # Start from these weights (a checkpoint with "model" or "state_dict") instead of a fresh init; ignored
+    # when --resume finds out_dir/last.pt. Records a fine-tuning recipe in the run's config.json.
+    init_checkpoint: str = ""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.mix_prob <= 1.0 or (self.mix_prob > 0 and not self.mix_pred_dir):
             raise ValueError(f"mix_prob {self.mix_prob} needs 0 <= mix_prob <= 1 and a mix_pred_dir")
+        if not 0.0 <= self.physics_prob <= 1.0:
+            raise ValueError(f"physics_prob must be in [0, 1], got {self.physics_prob}")
         if not 0.0 <= self.history_dropout <= 1.0:
             raise ValueError(f"history_dropout must be in [0, 1], got {self.history_dropout}")
 

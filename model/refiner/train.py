@@ -80,6 +80,11 @@ class ModeSource:
             other = self.mix.batch(scene_ids, batch.pose.shape[1])
             pick = self.rng.random(len(scene_ids)) < self.cfg.mix_prob
             modes = np.where(pick[:, None, None, None, None], other, modes)
+        if augment and self.cfg.physics_prob > 0:
+            pick = self.rng.random(len(scene_ids)) < self.cfg.physics_prob
+            if pick.any():
+                physics = predict_physics(batch.hist_xy, batch.hist_mask, batch.pose)
+                modes = np.where(pick[:, None, None, None, None], physics, modes)
         if augment and self.cfg.augment_prob > 0:
             c = self.cfg
             std = (c.augment_speed_std, c.augment_heading_std)
@@ -148,6 +153,9 @@ class Trainer:
         self.modes = ModeSource(cfg, train_ds.recordings + (val_ds.recordings if val_ds else []))
         torch.manual_seed(cfg.seed)
         self.net = SRefiner(cfg.model).to(d.device)
+        if cfg.init_checkpoint:
+            init = torch.load(cfg.init_checkpoint, map_location=d.device, weights_only=False)
+            self.net.load_state_dict(init["model"])
         self.model: nn.Module = DistributedDataParallel(self.net) if d.world > 1 else self.net
         self.steps_per_epoch = len(shard_batches(self.train_scenes, None, cfg.batch_size, 0, d))
         self.opt, self.sched = make_optimizer(self.net, cfg, cfg.epochs * self.steps_per_epoch)
@@ -269,13 +277,20 @@ class Trainer:
         self.net.eval()
         scenes = subset_indices(len(self.val_ds), self.cfg.max_val_scenes, 0)
         idx = shard_batches(scenes, None, self.cfg.batch_size, 0, Dist())
-        refined, baseline = metrics.Accumulator(), metrics.Accumulator()
-        for batch, modes in self.batches(self.val_ds, idx):
-            x = to_device(batch, modes, self.d.device)
-            pred = self.net(*(x[k] for k in INPUTS))[-1].cpu().numpy()
-            metrics.score_batch(refined, pred, batch)  # padded agents are never scored (collate pads False)
-            metrics.score_batch(baseline, modes, batch)
-        return {**refined.result(), **{f"input_{k}": v for k, v in baseline.result().items()}}
+        sources = {"": None, "physics_": predict_physics} if self.cfg.val_physics else {"": None}
+        acc = {p: (metrics.Accumulator(), metrics.Accumulator()) for p in sources}
+        for batch, cached in self.batches(self.val_ds, idx):
+            for prefix, forecaster in sources.items():
+                modes = cached if forecaster is None else forecaster(batch.hist_xy, batch.hist_mask, batch.pose)
+                x = to_device(batch, modes, self.d.device)
+                pred = self.net(*(x[k] for k in INPUTS))[-1].cpu().numpy()
+                metrics.score_batch(acc[prefix][0], pred, batch)  # padded agents are never scored
+                metrics.score_batch(acc[prefix][1], modes, batch)
+        out: dict[str, float] = {}
+        for prefix, (refined, given) in acc.items():
+            out.update({f"{prefix}{k}": v for k, v in refined.result().items()})
+            out.update({f"{prefix}input_{k}": v for k, v in given.result().items()})
+        return out
 
     def fit(self) -> dict[str, float]:
         best: dict[str, float] = {}

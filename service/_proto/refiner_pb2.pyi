@@ -153,7 +153,7 @@ class GetModelInfoRequest(_message.Message):
     def __init__(self) -> None: ...
 
 class GetModelInfoResponse(_message.Message):
-    __slots__ = ("history_steps", "future_steps", "dt_s", "num_modes", "tt_radius_m", "tl_radius_m", "lane_max_length_m", "lane_points", "max_agents", "max_lanes", "max_scenes_per_request", "max_message_bytes", "baseline", "refiner", "onnxruntime_version")
+    __slots__ = ("history_steps", "future_steps", "dt_s", "num_modes", "tt_radius_m", "tl_radius_m", "lane_max_length_m", "lane_points", "max_agents", "max_lanes", "max_scenes_per_request", "max_message_bytes", "baseline", "refiner", "onnxruntime_version", "max_agents_per_request", "max_agent_lane_pairs_per_request", "max_lane_points_per_scene", "max_abs_coordinate_m")
     HISTORY_STEPS_FIELD_NUMBER: _ClassVar[int]
     FUTURE_STEPS_FIELD_NUMBER: _ClassVar[int]
     DT_S_FIELD_NUMBER: _ClassVar[int]
@@ -169,6 +169,10 @@ class GetModelInfoResponse(_message.Message):
     BASELINE_FIELD_NUMBER: _ClassVar[int]
     REFINER_FIELD_NUMBER: _ClassVar[int]
     ONNXRUNTIME_VERSION_FIELD_NUMBER: _ClassVar[int]
+    MAX_AGENTS_PER_REQUEST_FIELD_NUMBER: _ClassVar[int]
+    MAX_AGENT_LANE_PAIRS_PER_REQUEST_FIELD_NUMBER: _ClassVar[int]
+    MAX_LANE_POINTS_PER_SCENE_FIELD_NUMBER: _ClassVar[int]
+    MAX_ABS_COORDINATE_M_FIELD_NUMBER: _ClassVar[int]
     history_steps: int
     future_steps: int
     dt_s: float
@@ -184,4 +188,8 @@ class GetModelInfoResponse(_message.Message):
     baseline: ModelVersion
     refiner: ModelVersion
     onnxruntime_version: str
-    def __init__(self, history_steps: _Optional[int] = ..., future_steps: _Optional[int] = ..., dt_s: _Optional[float] = ..., num_modes: _Optional[int] = ..., tt_radius_m: _Optional[float] = ..., tl_radius_m: _Optional[float] = ..., lane_max_length_m: _Optional[float] = ..., lane_points: _Optional[int] = ..., max_agents: _Optional[int] = ..., max_lanes: _Optional[int] = ..., max_scenes_per_request: _Optional[int] = ..., max_message_bytes: _Optional[int] = ..., baseline: _Optional[_Union[ModelVersion, _Mapping]] = ..., refiner: _Optional[_Union[ModelVersion, _Mapping]] = ..., onnxruntime_version: _Optional[str] = ...) -> None: ...
+    max_agents_per_request: int
+    max_agent_lane_pairs_per_request: int
+    max_lane_points_per_scene: int
+    max_abs_coordinate_m: float
+    def __init__(self, history_steps: _Optional[int] = ..., future_steps: _Optional[int] = ..., dt_s: _Optional[float] = ..., num_modes: _Optional[int] = ..., tt_radius_m: _Optional[float] = ..., tl_radius_m: _Optional[float] = ..., lane_max_length_m: _Optional[float] = ..., lane_points: _Optional[int] = ..., max_agents: _Optional[int] = ..., max_lanes: _Optional[int] = ..., max_scenes_per_request: _Optional[int] = ..., max_message_bytes: _Optional[int] = ..., baseline: _Optional[_Union[ModelVersion, _Mapping]] = ..., refiner: _Optional[_Union[ModelVersion, _Mapping]] = ..., onnxruntime_version: _Optional[str] = ..., max_agents_per_request: _Optional[int] = ..., max_agent_lane_pairs_per_request: _Optional[int] = ..., max_lane_points_per_scene: _Optional[int] = ..., max_abs_coordinate_m: _Optional[float] = ...) -> None: ...

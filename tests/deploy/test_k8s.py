@@ -67,8 +67,8 @@ def test_kustomization_renders_every_resource(tool, tmp_path: Path) -> None:  # 
     listed = yaml.safe_load((K8S / "kustomization.yaml").read_text())["resources"]
     assert sorted(listed) == sorted(p.name for p in manifests())  # nothing unlisted, nothing missing
     kinds = sorted(d["kind"] for d in render(tool, K8S, tmp_path))
-    assert kinds == sorted(["ConfigMap", "Deployment", "HorizontalPodAutoscaler", "PodDisruptionBudget",
-                            "Service", "Service", "ServiceAccount"])
+    assert kinds == sorted(["ConfigMap", "Deployment", "HorizontalPodAutoscaler", "NetworkPolicy",
+                            "PodDisruptionBudget", "Service", "Service", "ServiceAccount"])
 
 
 def test_queue_depth_overlay_adds_a_pods_metric(tool, tmp_path: Path) -> None:  # noqa: ANN001
@@ -91,9 +91,13 @@ def test_probes_use_the_servers_health_names() -> None:
     assert c["startupProbe"]["grpc"]["service"] == server.LIVENESS_NAME
     cfg = load("configmap.yaml")["data"]
     ports = {p["name"]: p["containerPort"] for p in c["ports"]}
-    assert ports == {"grpc": int(cfg["SREFINER_PORT"]), "metrics": int(cfg["SREFINER_METRICS_PORT"])}
+    assert ports == {
+        "grpc": int(cfg["SREFINER_PORT"]),
+        "metrics": int(cfg["SREFINER_METRICS_PORT"]),
+        "health": int(cfg["SREFINER_HEALTH_PORT"]),
+    }
     for probe in ("startupProbe", "readinessProbe", "livenessProbe"):
-        assert c[probe]["grpc"]["port"] == ports["grpc"]
+        assert c[probe]["grpc"]["port"] == ports["health"]  # plaintext health-only port: the gRPC port needs TLS
     ann = load("deployment.yaml")["spec"]["template"]["metadata"]["annotations"]
     assert int(ann["prometheus.io/port"]) == ports["metrics"]
 
@@ -135,3 +139,26 @@ def test_configmap_keys_are_server_settings() -> None:
     assert set(data) <= known, set(data) - known
     assert data["SREFINER_MODEL_DIR"] == "/opt/srefiner/models"  # where deploy/Dockerfile puts the models
     assert (REPO / "deploy" / "Dockerfile").read_text().count("/opt/srefiner/models") >= 2
+
+
+def test_tls_and_tokens_come_from_mounted_secrets() -> None:
+    cfg = load("configmap.yaml")["data"]
+    pod = load("deployment.yaml")["spec"]["template"]["spec"]
+    mounts = {m["name"]: m for m in pod["containers"][0]["volumeMounts"]}
+    secrets = {v["name"]: v["secret"]["secretName"] for v in pod["volumes"] if "secret" in v}
+    assert secrets == {"tls": "srefiner-tls", "tokens": "srefiner-tokens"}
+    for key, volume in (("SREFINER_TLS_CERT", "tls"), ("SREFINER_TLS_KEY", "tls"), ("SREFINER_TOKEN_FILE", "tokens")):
+        assert cfg[key].startswith(mounts[volume]["mountPath"] + "/") and mounts[volume]["readOnly"] is True
+    assert cfg["SREFINER_HOST"] == "0.0.0.0" and cfg["SREFINER_TLS_CERT"]  # all interfaces only with TLS on
+
+
+def test_network_policy_admits_only_labelled_clients_and_prometheus() -> None:
+    pol = load("networkpolicy.yaml")
+    assert pol["spec"]["podSelector"]["matchLabels"] == load("deployment.yaml")["spec"]["selector"]["matchLabels"]
+    assert pol["spec"]["policyTypes"] == ["Ingress"]
+    rules = {r["ports"][0]["port"]: r.get("from") for r in pol["spec"]["ingress"]}
+    assert set(rules) == {"grpc", "metrics", "health"}
+    assert rules["grpc"][0]["podSelector"]["matchLabels"] == {"srefiner.io/client": "true"}
+    assert rules["metrics"][0]["podSelector"]["matchLabels"] == {"app.kubernetes.io/name": "prometheus"}
+    assert rules["health"] is None  # health answers grpc.health.v1 only
+    assert "networkpolicy.yaml" in load("kustomization.yaml")["resources"]

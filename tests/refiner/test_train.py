@@ -122,3 +122,43 @@ def test_mixed_training_inputs_come_from_the_second_forecaster_per_scene(real_sc
     assert (src(batch, ids, augment=False)[batch.agent_mask] == 1.0).all()  # validation reads pred_dir only
     with pytest.raises(ValueError, match="mix_pred_dir"):
         TrainConfig(mix_prob=0.5)
+
+
+def test_physics_inputs_mixed_per_scene_and_never_in_validation(real_scenes, tmp_path):
+    import numpy as np
+
+    from model.data.scene import collate
+    from model.physics import predict_physics
+    from model.refiner.data import save_predictions
+    from model.refiner.train import ModeSource
+
+    scenes = real_scenes[:8]
+    rec = scenes[0].recording
+    ids = [(s.recording, s.window) for s in scenes]
+    save_predictions(tmp_path / "main", rec, [np.full((s.num_agents, 6, 30, 2), 1e3, np.float32) for s in scenes],
+                     [s.window for s in scenes])
+    batch = collate(scenes)
+    physics = predict_physics(batch.hist_xy, batch.hist_mask, batch.pose)
+    src = ModeSource(TrainConfig(pred_dir=str(tmp_path / "main"), physics_prob=0.5), [rec])
+    got = src(batch, ids, augment=True)
+    from_physics = [bool(np.array_equal(got[i], physics[i])) for i in range(len(scenes))]
+    cached = [bool((got[i][batch.agent_mask[i]] == 1e3).all()) for i in range(len(scenes))]
+    assert any(from_physics) and any(cached) and all(p != c for p, c in zip(from_physics, cached, strict=True))
+    assert (src(batch, ids, augment=False)[batch.agent_mask] == 1e3).all()
+    with pytest.raises(ValueError, match="physics_prob"):
+        TrainConfig(physics_prob=1.5)
+
+
+def test_init_checkpoint_starts_from_its_weights_and_val_physics_is_logged(cache_dir, tmp_path):
+    ds = SceneDataset(cache_dir, [RECORDING])
+    first = Trainer(_cfg(cache_dir, tmp_path / "a"), Dist(), ds, ds)
+    first.train_epoch()
+    first.save()
+    cfg = _cfg(cache_dir, tmp_path / "b", init_checkpoint=str(tmp_path / "a" / "last.pt"), val_physics=True)
+    second = Trainer(cfg, Dist(), ds, ds)
+    for a, b in zip(first.net.parameters(), second.net.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    val = second.validate()
+    # fallback_modes="physics" with no cached predictions: both sections refine the same physics modes
+    assert val["physics_input_minJointFDE"] == val["input_minJointFDE"] > 0
+    assert val["physics_minJointFDE"] == pytest.approx(val["minJointFDE"], rel=1e-6)

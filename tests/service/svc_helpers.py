@@ -40,13 +40,14 @@ class ServerThread:
     def wait_ready(self) -> None:
         self.call(self.server.wait_ready())
 
-    def slow_down(self, model: str, seconds: float) -> None:
-        """Make every `model` batch take at least `seconds` (wraps OnnxModel.run on the executor thread)."""
+    def slow_down(self, model: str, seconds: float, per_slot_s: float = 0.0) -> None:
+        """Make every `model` batch take at least `seconds` + `per_slot_s` x padded agent slots (wraps
+        OnnxModel.run on the executor thread)."""
         onnx_model = getattr(self.server.state.engine, model)
         run = onnx_model.run
 
         def slow(feeds):  # noqa: ANN001
-            threading.Event().wait(seconds)
+            threading.Event().wait(seconds + per_slot_s * feeds["agent_mask"].size)
             return run(feeds)
 
         onnx_model.run = slow

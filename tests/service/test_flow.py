@@ -64,18 +64,25 @@ def test_deadline_expired_in_queue_is_dropped_not_run(make_server):
     assert metric("srefiner_requests_total", method="Refine", code="DEADLINE_EXCEEDED") >= 1
 
 
-def test_deadline_that_cannot_be_met_is_refused_up_front(make_server):
+def test_deadline_that_cannot_be_met_is_refused_without_running(make_server):
     srv = make_server()
     srv.slow_down("refiner", 0.3)
-    srv.stub.Refine(REQ, timeout=10)  # teaches the batcher that a batch takes ~0.3 s
-    before = metric("srefiner_rejections_total", reason="deadline")
+    srv.stub.Refine(REQ, timeout=10)  # teaches the cost model that this batch takes ~0.3 s
+    before, before_ran = metric("srefiner_rejections_total", reason="deadline"), _ran()
     t0 = time.monotonic()
-    with pytest.raises(grpc.RpcError) as e:
+    with pytest.raises(grpc.RpcError) as e:  # idle server, fresh estimate 0.3 s > 0.2 s: dropped at dequeue
         srv.stub.Refine(REQ, timeout=0.2)
     assert e.value.code() == grpc.StatusCode.DEADLINE_EXCEEDED
     assert "estimated" in e.value.details()  # the server refused it, the client deadline did not fire
     assert time.monotonic() - t0 < 0.15
-    assert metric("srefiner_rejections_total", reason="deadline") == before + 1
+    first = srv.stub.Refine.future(REQ, timeout=10)
+    _wait(lambda: srv.server.state.refine.ahead_s() > 0)
+    with pytest.raises(grpc.RpcError) as e:  # work running ahead: refused at admission
+        srv.stub.Refine(REQ, timeout=0.4)
+    assert e.value.code() == grpc.StatusCode.DEADLINE_EXCEEDED and "queued ahead" in e.value.details()
+    first.result()
+    assert metric("srefiner_rejections_total", reason="deadline") == before + 2
+    assert _ran() == before_ran + 1
 
 
 def test_cancelled_call_is_dropped(make_server):

@@ -129,12 +129,37 @@ def _mutate(kind: str) -> pb.Scene:
         del a.history_xy[-2:]
     elif kind == "lane":
         del sc.lanes[0].points_xy[2:]
+    elif kind == "inf_lane_width":
+        sc.lanes[2].width = float("inf")
+    elif kind == "nan_length":
+        a.length = float("nan")
+    elif kind == "negative_width":
+        a.width = -1.8
+    elif kind == "nan_heading":
+        a.heading = float("nan")
+    elif kind == "nan_mode_prob":
+        a.mode_probs.extend([0.2] * (K - 1) + [float("nan")])
+    elif kind == "scene_probs":
+        sc.mode_probs.extend([0.5, 0.5])
+    elif kind == "lane_bomb":  # 100 points alternating between far corners: ~1e6 pieces if resampled
+        del sc.lanes[:]
+        sc.lanes.add().points_xy.extend([-9e4, -9e4, 9e4, 9e4] * 50)
+    elif kind == "lane_points":
+        sc.lanes[0].points_xy.extend([0.0] * 2 * io_spec.MAX_LANE_POINTS_PER_SCENE)
     return sc
 
 
 CASES = [
     ("nan", "scenes[1].agents[1].modes_xy[2]", "non-finite"),
-    ("inf_pose", "scenes[1].agents[1].pose[0]", "non-finite"),
+    ("inf_pose", "scenes[1].agents[1].x", "non-finite"),
+    ("nan_heading", "scenes[1].agents[1].heading", "non-finite"),
+    ("inf_lane_width", "scenes[1].lanes[2].width", "must be in (0, 100] m"),
+    ("nan_length", "scenes[1].agents[1].length", "must be in (0, 100] m"),
+    ("negative_width", "scenes[1].agents[1].width", "must be in (0, 100] m"),
+    ("nan_mode_prob", "scenes[1].agents[1].mode_probs[5]", "probability"),
+    ("scene_probs", "scenes[1].mode_probs", "expected 6 mode probabilities"),
+    ("lane_bomb", "scenes[1].lanes", "lane pieces"),
+    ("lane_points", "scenes[1].lanes", "lane points > limit"),
     ("horizon", "scenes[1].agents[1].modes_xy", "wrong horizon"),
     ("k_mismatch", "scenes[1].agents[1].modes_xy", "K mismatch"),
     ("too_many_agents", "scenes[1].agents", "129 agents"),

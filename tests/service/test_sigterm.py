@@ -49,6 +49,8 @@ def _start(model_dir, metrics_port: int) -> tuple[subprocess.Popen, int]:  # noq
             str(model_dir),
             "--grace-s",
             "10",
+            "--max-queue-wait-ms",
+            "60000",  # every request of the burst is admitted (shedding is tested in test_admission)
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -93,6 +95,45 @@ def test_sigterm_drains_admitted_requests(model_dir):
         out = proc.stdout.read()
         assert "stopped" in out
         ch.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_requests_during_the_drain_get_unavailable_never_cancelled(model_dir):
+    """A steady stream of calls across SIGTERM from clients with the shipped channel config (client-side health
+    checking): each call is answered OK (admitted before the drain) or UNAVAILABLE (the client saw readiness go
+    NOT_SERVING, or the server refused it); none is CANCELLED, which retry policies would not retry."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    metrics_port = _free_port()
+    proc, port = _start(model_dir, metrics_port)
+    codes: list[str] = []
+    req = pb.RefineRequest(scenes=[synthetic_scene("d", agents=8)])
+
+    def client(stop_at: float) -> None:
+        with grpc.insecure_channel(f"127.0.0.1:{port}", channel_options(balanced=True)) as ch:
+            stub = pb_grpc.RefinerServiceStub(ch)
+            while time.monotonic() < stop_at:
+                try:
+                    stub.Refine(req, timeout=5)
+                    codes.append("OK")
+                except grpc.RpcError as e:
+                    codes.append(e.code().name)
+                    time.sleep(0.01)
+
+    try:
+        stop_at = time.monotonic() + 3.5
+        with ThreadPoolExecutor(4) as pool:
+            jobs = [pool.submit(client, stop_at) for _ in range(4)]
+            time.sleep(1.0)
+            proc.send_signal(signal.SIGTERM)
+            for j in jobs:
+                j.result()
+        assert proc.wait(timeout=15) == 0
+        assert set(codes) <= {"OK", "UNAVAILABLE"}, sorted(set(codes))
+        assert codes.count("OK") > 10 and codes.count("UNAVAILABLE") > 10
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -1,0 +1,110 @@
+"""Admission: the online cost model, request splitting, and the lock-out sequence that used to refuse every
+small request after one large one."""
+
+from __future__ import annotations
+
+import time
+
+import grpc
+import numpy as np
+import pytest
+from svc_helpers import metric, synthetic_scene
+
+from service._proto import refiner_pb2 as pb
+from service.batcher import split_jobs
+from service.codec import SceneArrays
+from service.cost import CostModel
+
+
+def test_cost_model_learns_each_size_class_and_follows_recent_batches():
+    cost = CostModel(decay=0.5)
+    assert cost.seconds(1000) == 0.0  # nothing measured: no basis to refuse anything
+    cost.observe(8, 0.004)  # 0.5 ms per slot at 8 slots
+    cost.observe(512, 0.256)  # 0.5 ms per slot at 512
+    cost.observe(512, 0.512)  # then 1 ms: the class average moves half-way (decay 0.5)
+    assert cost.seconds(8) == pytest.approx(0.004)
+    assert cost.seconds(600) == pytest.approx(600 * 0.75e-3)  # 512..1023 share a class
+    assert cost.seconds(40) == pytest.approx(40 * 0.5e-3)  # class 32..63 unmeasured: nearest is 8..15
+    assert cost.seconds(1024, batches=2) == pytest.approx(1024 * 0.75e-3)  # two batches of 512
+
+
+def test_one_maximal_batch_does_not_pin_the_estimate_of_small_ones():
+    cost = CostModel()
+    cost.observe(1024, 7.6)  # one maximal batch: 7.4 ms per slot
+    assert cost.seconds(10) == pytest.approx(7.6 / 1024 * 10)  # < 0.1 s: a 1 s request is admitted
+    cost.observe(10, 0.002)
+    assert cost.seconds(10) == pytest.approx(0.002)  # judged by its own class from its first run on
+
+
+def _arrays(agents: int) -> SceneArrays:
+    z = np.zeros((agents, 3), np.float32)
+    return SceneArrays(np.arange(agents), z, None, np.zeros((agents, 10, 2)), np.ones((agents, 10), bool),
+                       np.zeros((0, 10, 2)), np.zeros((0, 6)))
+
+
+def test_split_jobs_respects_both_caps_in_request_order():
+    scenes = [_arrays(n) for n in (100, 100, 30, 128, 1, 1, 1)]
+    chunks = split_jobs(scenes, max_scenes=3, max_agents=200)
+    assert [[s.num_agents for s in c] for c in chunks] == [[100, 100], [30, 128, 1], [1, 1]]
+    assert [s for c in chunks for s in c] == scenes
+
+
+def test_no_lock_out_after_a_maximal_request(make_server):
+    """One large legal request (split into batches of <= 256 agents), then 1-scene requests with a 1 s deadline
+    all succeed at once: the estimate follows each request's own size."""
+    srv = make_server(max_batch_agents=256, max_queue_wait_ms=50.0)
+    srv.slow_down("refiner", 0.0, per_slot_s=0.002)  # 2 ms per padded agent slot
+    big = pb.RefineRequest(scenes=[synthetic_scene(f"b{i}", agents=128, seed=i) for i in range(4)])
+    before = metric("srefiner_batch_agents_count", model="refiner")
+    t0 = time.monotonic()
+    res = srv.stub.Refine(big, timeout=30)
+    assert all(r.status.code == 0 for r in res.results) and time.monotonic() - t0 > 1.0
+    assert metric("srefiner_batch_agents_count", model="refiner") == before + 2  # two batches of 256 agents
+    small = pb.RefineRequest(scenes=[synthetic_scene("s", agents=8)])
+    t1 = time.monotonic()
+    for _ in range(5):
+        assert srv.stub.Refine(small, timeout=1.0).results[0].status.code == 0
+    assert time.monotonic() - t1 < 1.0
+
+
+def test_open_loop_overload_keeps_goodput_refuses_fast_and_recovers(make_server):
+    """2x capacity offered open loop (capacity fixed at ~50 scenes/s: 20 ms batches of one scene)."""
+    import asyncio
+
+    from service.loadtest import build_requests, run_open_loop
+
+    srv = make_server(max_batch_scenes=1, max_queue=64, max_queue_wait_ms=100.0)
+    srv.slow_down("refiner", 0.02)
+    requests = build_requests([synthetic_scene(f"o{i}", agents=4, seed=i) for i in range(8)], 1, count=8)
+    target = f"127.0.0.1:{srv.port}"
+    r = asyncio.run(run_open_loop(target, requests, rate=100.0, duration_s=3.0, timeout_s=0.5, recovery_s=2.0))
+    capacity = 1 / 0.02
+    assert r["goodput_scenes_per_s"] >= 0.8 * capacity * 0.9, r  # 10 % for the fixture model's own time
+    assert r["codes"].get("OK", 0) + r["refused_latency_ms"]["n"] >= 0.9 * r["sent"], r  # few client timeouts
+    assert r["refused_latency_ms"]["p50"] < 10, r
+    assert r["ok_latency_ms"]["p99"] < 0.1 * 1e3 + 100, r  # bounded by the wait limit plus one batch (+ slack)
+    assert r["recovery"]["recovered_after_s"] < 2.0 and r["recovery"]["ok"] > 0, r
+
+
+def test_busy_server_sheds_before_decoding(make_server):
+    srv = make_server(max_queue_wait_ms=50.0)
+    srv.slow_down("refiner", 0.3)
+    req = pb.RefineRequest(scenes=[synthetic_scene("w", agents=3)])
+    srv.stub.Refine(req, timeout=10)  # the cost model learns ~0.3 s per batch
+    before = metric("srefiner_rejections_total", reason="busy")
+    first = srv.stub.Refine.future(req, timeout=10)
+    _wait_running(srv)
+    t0 = time.monotonic()
+    with pytest.raises(grpc.RpcError) as e:
+        srv.stub.Refine(req, timeout=10)
+    assert e.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED and "busy" in e.value.details()
+    assert time.monotonic() - t0 < 0.1
+    assert first.result().results[0].status.code == 0
+    assert metric("srefiner_rejections_total", reason="busy") == before + 1
+
+
+def _wait_running(srv, timeout: float = 5.0) -> None:  # noqa: ANN001
+    end = time.monotonic() + timeout
+    while srv.server.state.refine.ahead_s() <= 0:
+        assert time.monotonic() < end
+        time.sleep(0.01)
