@@ -20,15 +20,19 @@ from model.cli_args import add_data_args
 from model.onnx_models import ARTIFACTS
 
 
+FORECASTERS = ("baseline", "baseline-no-history", "physics")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="evaluate the shipped models on every scene under --data-root")
     add_data_args(p)
     p.add_argument("--report", type=Path, required=True, help="metrics JSON to write")
     p.add_argument("--predictions", type=Path, default=None, help="also write per-agent predictions (.npz)")
     p.add_argument("--model-dir", type=Path, default=ARTIFACTS, help="baseline.onnx and refiner.onnx")
-    p.add_argument("--forecaster", choices=("baseline", "physics"), default="baseline",
-                   help="whose modes are refined: baseline.onnx, or the physics reference (then 'baseline' in the "
-                        "report holds the physics reference)")
+    p.add_argument("--forecaster", choices=FORECASTERS, default="baseline",
+                   help="whose modes are refined: baseline.onnx, baseline.onnx seeing only each agent's present "
+                        "pose (a degraded forecaster; the refiner still reads the history), or the physics "
+                        "reference ('baseline' in the report then holds that forecaster)")
     p.add_argument("--no-history", action="store_true",
                    help="the refiner sees only each agent's present pose, as for a Refine request without "
                         "history_xy (the forecaster still reads the history)")
@@ -58,7 +62,7 @@ def main(args: argparse.Namespace) -> int:
     dataset = SceneDataset(args.cache_dir, recordings, data_root=args.data_root)
     base = (
         OnnxModel(args.model_dir / "baseline.onnx", io_spec.BASELINE_CONTRACT, args.threads)
-        if args.forecaster == "baseline"
+        if args.forecaster.startswith("baseline")
         else None
     )
     ref_path = args.model_dir / "refiner.onnx"
@@ -68,7 +72,11 @@ def main(args: argparse.Namespace) -> int:
     first = 0
     batches = iter_batches(dataset, args.batch_size, shuffle=False)
     for batch in tqdm(batches, total=-(-len(dataset) // args.batch_size), desc="evaluate", unit="batch"):
-        modes = baseline_modes(base, batch) if base is not None else physics_modes(batch)
+        if base is None:
+            modes = physics_modes(batch)
+        else:
+            blind = args.forecaster == "baseline-no-history"
+            modes = baseline_modes(base, hide_history(batch, batch.agent_mask) if blind else batch)
         score_batch(acc_b, modes, batch)
         seen = hide_history(batch, batch.agent_mask) if args.no_history else batch
         refined = refined_modes(ref, seen, modes) if ref is not None else None

@@ -21,7 +21,7 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--inter-op-threads", type=int, help="onnxruntime inter-op threads (default 1)")
     p.add_argument("--inference-workers", type=int, help="batches run at once (default 1)")
     p.add_argument("--max-batch-scenes", type=int, help="scene cap per batch (default 32)")
-    p.add_argument("--max-batch-agents", type=int, help="agent cap per batch (default 1024)")
+    p.add_argument("--max-batch-agents", type=int, help="agent cap per batch; larger requests are split (default 256)")
     p.add_argument("--max-queue-delay-ms", type=float, help="max wait for a batch to fill (default 2)")
     p.add_argument(
         "--max-queue", type=int, help="max queued scenes; beyond: RESOURCE_EXHAUSTED (default 256)"

@@ -45,7 +45,7 @@ class ServiceConfig:
     inter_op_threads: int = 1
     inference_workers: int = 1
     max_batch_scenes: int = 32
-    max_batch_agents: int = 1024
+    max_batch_agents: int = 256
     max_queue_delay_ms: float = 2.0
     max_queue: int = 256
     max_queue_wait_ms: float = 50.0

@@ -28,6 +28,7 @@ from service._proto import refiner_pb2 as pb
 from service.client import channel_options
 
 METHOD = "/srefiner.v1.RefinerService/Refine"
+BACKOFF_S = 0.005  # closed loop: pause of a worker after RESOURCE_EXHAUSTED
 _CODE_NAMES = {c.value[0]: c.name for c in grpc.StatusCode}
 
 
@@ -68,6 +69,8 @@ async def run_load(
                     raw = await call(body, timeout=timeout_s, metadata=metadata)
                 except grpc.aio.AioRpcError as e:
                     errors[e.code().name] += 1
+                    if e.code() == grpc.StatusCode.RESOURCE_EXHAUSTED:
+                        await asyncio.sleep(BACKOFF_S)  # as the server asks: retry with backoff
                     continue
                 latencies.append(time.perf_counter() - t0)
                 for r in pb.RefineResponse.FromString(raw).results:

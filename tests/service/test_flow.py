@@ -185,6 +185,26 @@ def test_model_info(server):
     info = server.stub.GetModelInfo(pb.GetModelInfoRequest(), timeout=5)
     assert (info.history_steps, info.future_steps, info.num_modes) == (10, 30, 6)
     assert info.max_agents == 128 and info.refiner.version == "test-0" and len(info.baseline.sha256) == 64
+    assert (info.max_agents_per_request, info.max_agent_lane_pairs_per_request) == (1024, 262_144)
+    assert info.max_lane_points_per_scene == 65_536 and info.max_abs_coordinate_m == 1e5
+
+
+def test_request_limits_are_refused_before_any_model_work(server):
+    from model import io_spec
+
+    before = _ran()
+    many_agents = pb.RefineRequest(scenes=[synthetic_scene(f"a{i}", agents=128, lanes=1) for i in range(9)])
+    with pytest.raises(grpc.RpcError) as e:
+        server.stub.Refine(many_agents, timeout=10)
+    assert e.value.code() == grpc.StatusCode.INVALID_ARGUMENT and "1152 agents in all > limit 1024" in e.value.details()
+    # 2 scenes x 128 agents x 1,023 lane pieces (341 lanes of 3 pieces) = 261,888 pairs, under the limit of
+    # 262,144; a third scene with 9 pieces takes the request over it
+    at_limit = [synthetic_scene(f"p{i}", agents=128, lanes=io_spec.MAX_LANES // 3, seed=i) for i in range(2)]
+    over = pb.RefineRequest(scenes=[*at_limit, synthetic_scene("p2", agents=128, lanes=3)])
+    with pytest.raises(grpc.RpcError) as e:
+        server.stub.Refine(over, timeout=10)
+    assert e.value.code() == grpc.StatusCode.INVALID_ARGUMENT and "agent x lane-piece pairs" in e.value.details()
+    assert _ran() == before
 
 
 def test_bounded_concurrent_load_batches_requests(server):
