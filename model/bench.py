@@ -147,7 +147,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--model-dir", default="artifacts", help="refiner.onnx and baseline.onnx (input modes)")
     p.add_argument("--refiner-ckpt", help="checkpoint for the eager torch numbers (needs torch)")
     p.add_argument("--data-root", help="INTERACTION root (default $SREFINER_DATA_ROOT)")
-    p.add_argument("--recording", default="DR_USA_Intersection_EP0/vehicle_tracks_000")
+    p.add_argument("--recording", default="DR_USA_Intersection_EP0/vehicle_tracks_000",
+                   help="the scene tiled to each agent count (the README's bench figures use this default)")
     p.add_argument("--cache-dir", default=".cache/scenes")
     p.add_argument("--scenes", type=int, default=32)
     p.add_argument("--batch", type=int, default=32, help="scenes per batched run")

@@ -19,7 +19,6 @@ from model import io_spec
 from model.cli_args import add_data_args
 from model.onnx_models import ARTIFACTS
 
-
 FORECASTERS = ("baseline", "baseline-no-history", "physics")
 
 

@@ -15,17 +15,19 @@ from typing import Any
 
 import numpy as np
 
-DEFAULT_RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
-
 
 def load_scenes(
-    data_root: str | None, recording: str, count: int, cache_dir: str = ".cache/scenes"
+    data_root: str | None, recording: str | None, count: int, cache_dir: str = ".cache/scenes"
 ) -> list[Any]:
-    """The first `count` scenes of one recording as `model.data.scene.Scene` (scene frame)."""
+    """The first `count` scenes of one recording as `model.data.scene.Scene` (scene frame). Without a
+    recording: the first validation recording under `data_root`, else the first recording it holds."""
+    from model.data import split
     from model.data.dataset import SceneDataset
     from model.data.interaction import default_data_root
 
     root = Path(data_root) if data_root else default_data_root()
+    if recording is None:  # an empty root raises model.data.errors.DataError naming the expected layout
+        recording = (split.val_recordings(root) or split.all_recordings(root))[0]
     ds = SceneDataset(Path(cache_dir), [recording], data_root=root)
     return [ds[i] for i in range(min(count, len(ds)))]
 
@@ -133,7 +135,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         p.add_argument(
             "--data-root", help="INTERACTION root (default $SREFINER_DATA_ROOT or ../shared/data/interaction)"
         )
-        p.add_argument("--recording", default=DEFAULT_RECORDING)
+        p.add_argument("--recording", help="LOCATION/vehicle_tracks_NNN (default: the first validation recording "
+                       "under --data-root, else its first recording)")
         p.add_argument("--cache-dir", default=".cache/scenes")
         p.add_argument("--scenes", type=int, default=16)
         p.add_argument("--model-dir", default="artifacts", help="baseline ONNX for Refine's input modes")

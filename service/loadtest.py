@@ -234,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
         "concurrency": None if args.rate else args.concurrency,
         "duration_s": args.duration,
         "scenes_per_request": args.scenes_per_request,
-        "source": "synthetic" if args.synthetic else f"{args.recording} ({len(scenes)} scenes)",
+        "source": "synthetic" if args.synthetic else f"{scenes[0].scene_id.split('#')[0]} ({len(scenes)} scenes)",
         "mean_agents_per_scene": float(np.mean([len(s.agents) for s in scenes])),
     }
     text = json.dumps(report, indent=2)
@@ -251,7 +251,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--data-root", help="INTERACTION root (default $SREFINER_DATA_ROOT or ../shared/data/interaction)"
     )
-    p.add_argument("--recording", default="DR_USA_Intersection_EP0/vehicle_tracks_000")
+    p.add_argument("--recording", help="default: the first validation recording under --data-root, else its first")
     p.add_argument("--cache-dir", default=".cache/scenes")
     p.add_argument("--num-scenes", type=int, default=64, help="distinct real scenes to cycle through")
     p.add_argument("--model-dir", default="artifacts", help="baseline ONNX producing the input modes")

@@ -1,4 +1,5 @@
-"""`srefiner evaluate` end to end on one real recording through the shipped ONNX models, per forecaster."""
+"""`srefiner evaluate` end to end on one real recording through the shipped ONNX models, per forecaster; the
+client commands on an arbitrary data root."""
 
 from __future__ import annotations
 
@@ -40,3 +41,17 @@ def test_forecasters_share_scenes_and_the_blind_baseline_is_worse(one_root, tmp_
     assert physics["models"]["baseline"] == "physics reference" and blind["forecaster"] == "baseline-no-history"
     for r in (full, blind, physics):
         assert set(r["refined"]) == {"minJointADE", "minJointFDE", "minJointMR", "minJointMR_paper"}
+
+
+def test_client_commands_take_scenes_from_whatever_root_they_get(one_root, tmp_path):
+    """`srefiner loadtest/refine/predict --data-root DIR` without --recording: DIR's own recordings."""
+    from service.client_cli import load_scenes
+
+    scenes = load_scenes(str(one_root), None, 3, str(tmp_path / "cache"))
+    assert len(scenes) == 3 and {s.recording for s in scenes} == {RECORDING}
+    empty = tmp_path / "empty"
+    (empty / "recorded_trackfiles").mkdir(parents=True)
+    from model.data.errors import DataError
+
+    with pytest.raises(DataError, match="no recordings"):
+        load_scenes(str(empty), None, 3, str(tmp_path / "cache"))
