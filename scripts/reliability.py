@@ -81,9 +81,11 @@ def maximal_request() -> pb.RefineRequest:
         steps = np.arange(1, io_spec.FUT_STEPS + 1, dtype=np.float32)[None, None, :, None]
         heading = np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], -1)[:, None, None, :]
         modes = pose[:, None, None, :2] + steps * heading * np.linspace(0.6, 1.4, 6)[None, :, None, None]
+        back = np.arange(io_spec.HIST_STEPS - 1, -1, -1, dtype=np.float32)[None, :, None]
+        hist = (pose[:, None, :2] - back * heading[:, 0]).astype(np.float32)
         start = rng.uniform(-60, 60, (lanes_n, 1, 2))
         lanes = (start + np.array([[0.0, 0.0], [19.0, 0.0]])[None]).astype(np.float32)
-        out.append(scene_to_proto(f"max{s}", np.arange(a), pose, modes.astype(np.float32), lanes=lanes))
+        out.append(scene_to_proto(f"max{s}", np.arange(a), pose, modes.astype(np.float32), hist, lanes=lanes))
     return pb.RefineRequest(scenes=out)
 
 
@@ -97,7 +99,10 @@ def step_maximal(port: int) -> dict:
     del small.scenes[0].lanes[16:]
     small_b = small.SerializeToString()
     t0 = time.monotonic()
-    res = pb.RefineResponse.FromString(refine(big, timeout=120))
+    pb.PredictResponse.FromString(ch.unary_unary("/srefiner.v1.RefinerService/Predict")(big, timeout=300))
+    predict_s = time.monotonic() - t0
+    t0 = time.monotonic()
+    res = pb.RefineResponse.FromString(refine(big, timeout=300))
     big_s = time.monotonic() - t0
     after = []
     t1 = time.monotonic()
@@ -114,7 +119,7 @@ def step_maximal(port: int) -> dict:
         "maximal_request": {"scenes": len(res.results), "agents": io_spec.MAX_AGENTS_PER_REQUEST,
                             "agent_lane_pairs": io_spec.MAX_AGENT_LANE_PAIRS_PER_REQUEST,
                             "ok_scenes": sum(r.status.code == 0 for r in res.results), "seconds": round(big_s, 3),
-                            "bytes": len(big)},
+                            "predict_seconds": round(predict_s, 3), "bytes": len(big)},
         "after": after,
         "first_ok_after_s": first_ok,
         "all_ok": all(a["ok"] for a in after),
