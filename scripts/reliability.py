@@ -146,9 +146,11 @@ def main() -> int:
         if "maximal" not in args.skip:
             write("maximal.json", step_maximal(port) | {"server_rss_mb": rss_mb(proc.pid)})
         reqs = real_requests(args.data_root, 64)
-        cap = asyncio.run(run_load(target, reqs, 4, 20.0, 1.0))
-        capacity = (cap["scenes"] - sum(v for k, v in cap["errors"].items() if k.startswith("scene:"))) / cap["wall_s"]
-        write("capacity.json", cap | {"recording": RECORDING})
+        if not {"overload", "soak"} <= set(args.skip):  # both need the capacity of this run
+            cap = asyncio.run(run_load(target, reqs, 4, 20.0, 1.0))
+            ok = cap["scenes"] - sum(v for k, v in cap["errors"].items() if k.startswith("scene:"))
+            capacity = ok / cap["wall_s"]
+            write("capacity.json", cap | {"recording": RECORDING})
         if "overload" not in args.skip:
             unloaded = asyncio.run(run_open_loop(target, reqs, 0.3 * capacity, 20.0, 1.0))
             write("unloaded.json", unloaded)

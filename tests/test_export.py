@@ -64,3 +64,34 @@ def test_export_refuses_a_module_that_ignores_inputs(tmp_path):
     c = io_spec.REFINER_CONTRACT
     with pytest.raises(ValueError, match="unused inputs"):
         export_onnx(IgnoresLanes(), c, example_inputs(c), tmp_path / "refiner.onnx", {})
+
+
+def test_baseline_onnx_is_finite_on_zero_length_and_padded_lanes(tmp_path, real_scenes):
+    """ONNX has no Atan2; the exported heading of a (0, 0) direction (a zero-length lane, or a lane row that
+    batching pads) used to be NaN in onnxruntime and 0 in torch, which turned whole scenes into INTERNAL
+    answers when a scene with fewer lanes than the top-k was batched with a larger one."""
+    import torch
+
+    from model.baseline.network import BaselineConfig, BaselineForecaster
+    from service.codec import SceneArrays, collate
+
+    torch.manual_seed(0)
+    net = BaselineForecaster(BaselineConfig(refine_stage=True)).eval()
+    c = io_spec.BASELINE_CONTRACT
+    path = tmp_path / "baseline.onnx"
+    export_onnx(net, c, example_inputs(c), path, {})
+    few, many = real_scenes[0], real_scenes[1]
+    lanes = few.lanes[:3].copy()
+    lanes[1] = lanes[1, :1]  # a zero-length lane: every point the same
+    arrays = [
+        SceneArrays(few.track_ids, few.pose, None, few.hist_xy, few.hist_mask, lanes, few.lane_attr[:3]),
+        SceneArrays(many.track_ids, many.pose, None, many.hist_xy, many.hist_mask, many.lanes, many.lane_attr),
+    ]
+    feeds = collate(arrays)  # scene 0: 3 real lanes (< top-k) padded to scene 1's lane count
+    assert feeds["lane_mask"][0].sum() == 3 < io_spec.BASELINE_LANE_TOPK
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    got = sess.run(None, {t.name: feeds[t.name] for t in c.inputs})
+    assert all(np.isfinite(g).all() for g in got)
+    assert parity_max_abs_err(net, c, path, {t.name: feeds[t.name] for t in c.inputs}) < 1e-4

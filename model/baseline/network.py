@@ -23,6 +23,7 @@ from model.baseline.layers import (
     to_local,
     to_scene,
 )
+from model.nn.geometry import heading_of
 from model.nn.history import HistoryEncoder
 
 
@@ -51,7 +52,7 @@ class LaneEncoder(nn.Module):
         """lanes (B, L, P, 2), lane_attr (B, L, C) -> features (B, L, D), lane pose (B, L, 3)."""
         centre = lanes.mean(dim=2)
         d = lanes[:, :, -1] - lanes[:, :, 0]
-        heading = torch.atan2(d[..., 1], d[..., 0])
+        heading = heading_of(d)  # 0 for a zero-length or padded lane, also in onnxruntime
         pose = torch.cat([centre, heading.unsqueeze(-1)], dim=-1)
         local = to_local(lanes, pose.unsqueeze(2))
         return self.mlp(torch.cat([local.flatten(2), lane_attr], dim=-1)), pose
@@ -86,7 +87,7 @@ def end_pose(local: Tensor, min_move: float = 0.5) -> Tensor:
     """
     end = local[..., -1, :]
     d = end - local[..., -1 - int(round(1.0 / io_spec.DT)), :]
-    heading = torch.atan2(d[..., 1], d[..., 0])
+    heading = heading_of(d)
     moving = torch.linalg.vector_norm(d, dim=-1) > min_move
     return torch.cat([end, torch.where(moving, heading, torch.zeros_like(heading)).unsqueeze(-1)], dim=-1)
 

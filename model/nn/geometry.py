@@ -17,6 +17,17 @@ def rotation(heading: Tensor) -> Tensor:
     return torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)
 
 
+def heading_of(vec: Tensor) -> Tensor:
+    """(..., 2) -> (...,) atan2(y, x), and 0 for a zero vector in torch AND in onnxruntime.
+
+    ONNX has no Atan2: the exporter writes atan(y / x) plus quadrant fixes, which gives NaN for (0, 0) (a
+    zero-length or padded lane), where torch gives 0. Zero vectors are replaced by (1, 0) first, so every
+    other input gives exactly torch.atan2."""
+    zero = (vec[..., 0] == 0) & (vec[..., 1] == 0)
+    x = torch.where(zero, torch.ones_like(vec[..., 0]), vec[..., 0])
+    return torch.atan2(vec[..., 1], x)
+
+
 def rotate(vec: Tensor, rot: Tensor) -> Tensor:
     """Apply R to vectors: vec (..., 2), rot (..., 2, 2) broadcastable -> (..., 2).
 

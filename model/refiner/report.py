@@ -24,6 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("refiner-report", help="ablation / robustness table of trained refiner runs on val")
     add_data_args(p)
     p.add_argument("--runs", type=Path, nargs="+", required=True, help="run directories with best.pt")
+    p.add_argument("--checkpoint", choices=("best", "last"), default="best",
+                   help="best.pt (best validation epoch) or last.pt (every run after the same number of epochs)")
     p.add_argument("--pred-dir", type=Path, default=Path(".cache/predictions/baseline"))
     p.add_argument("--forecaster", choices=("baseline", "physics"), default="baseline",
                    help="input modes: cached baseline predictions or the physics reference")
@@ -84,7 +86,7 @@ def main(args: argparse.Namespace) -> int:
     recs = val_recordings(args.data_root)
     ds = SceneDataset(args.cache_dir, recs, data_root=args.data_root)
     preds = Predictions(args.pred_dir, recs) if args.forecaster == "baseline" else None
-    models = {str(r): build_from_checkpoint(Path(r) / "best.pt")[0] for r in args.runs}
+    models = {str(r): build_from_checkpoint(Path(r) / f"{args.checkpoint}.pt")[0] for r in args.runs}
     scenes = subset_indices(len(ds), args.max_val_scenes, 0)
     inputs, refined = Scores(), {k: Scores() for k in models}
     for i in tqdm(range(0, len(scenes), args.batch_size), desc="refiner-report", unit="batch"):
@@ -107,6 +109,7 @@ def main(args: argparse.Namespace) -> int:
         r["fde_change"] = r["minJointFDE"] / base["minJointFDE"] - 1.0
         rows[name] = r
     report = {"forecaster": args.forecaster, "refiner_history": "none" if args.no_history else "full",
+              "checkpoint": args.checkpoint,
               "val_recordings": recs, "seconds": round(time.time() - start, 1),
               "rows": rows}
     args.out.parent.mkdir(parents=True, exist_ok=True)
