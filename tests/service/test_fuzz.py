@@ -68,3 +68,15 @@ def test_lane_bomb_is_refused_fast_and_without_memory(server):
     growth_mb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0) / 1024
     assert res.status.code == 3 and "lane pieces" in res.status.message
     assert elapsed < 0.1 and growth_mb < 50
+
+
+def test_shipped_models_answer_malformed_requests_without_internal(make_server):
+    """The same fuzz against the shipped ONNX models (the fixture models above cannot produce NaN): seed 0's
+    first 1,700 cases include Predict requests with zero-length lanes and scenes with fewer lanes than the
+    baseline's top-k batched with larger ones, which the baseline ONNX used to answer with NaN (INTERNAL)."""
+    from model.onnx_models import ARTIFACTS
+
+    srv = make_server(model_dir=ARTIFACTS)
+    report = run_fuzz(srv.channel, 1700, seed=0)
+    assert report["unknown_or_internal"] == 0, report["failures"]
+    assert report["valid_request_unchanged"] and report["health_serving"]
