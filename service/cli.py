@@ -27,7 +27,7 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
         "--max-queue", type=int, help="max queued scenes; beyond: RESOURCE_EXHAUSTED (default 256)"
     )
     p.add_argument(
-        "--max-queue-wait-ms", type=float, help="shed when the work ahead is estimated longer (default 150)"
+        "--max-queue-wait-ms", type=float, help="shed when the work ahead is estimated longer (default 50)"
     )
     p.add_argument("--grace-s", type=float, help="drain limit on SIGTERM (default 10)")
     p.add_argument(

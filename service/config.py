@@ -48,7 +48,7 @@ class ServiceConfig:
     max_batch_agents: int = 256
     max_queue_delay_ms: float = 2.0
     max_queue: int = 256
-    max_queue_wait_ms: float = 150.0
+    max_queue_wait_ms: float = 50.0
     grace_s: float = 10.0
     drain_delay_s: float = 0.0
     max_message_bytes: int = 32 * 1024 * 1024
