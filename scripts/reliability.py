@@ -42,7 +42,7 @@ from service.loadtest import build_requests, run_load, run_open_loop  # noqa: E4
 RECORDING = "DR_USA_Roundabout_FT/vehicle_tracks_008"  # a validation recording (model/data/split.py)
 
 
-def start_server(cpu: int, port_file: Path) -> tuple[subprocess.Popen, int]:
+def start_server(cpu: int) -> tuple[subprocess.Popen, int]:
     cmd = ["taskset", "-c", str(cpu), str(ROOT / ".venv/bin/srefiner"), "serve", "--port", "0",
            "--metrics-port", "-1", "--inference-workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
@@ -92,9 +92,9 @@ def maximal_request() -> pb.RefineRequest:
 def step_maximal(port: int) -> dict:
     ch = grpc.insecure_channel(f"127.0.0.1:{port}", channel_options())
     refine = ch.unary_unary("/srefiner.v1.RefinerService/Refine")
-    big = maximal_request().SerializeToString()
-    small = pb.RefineRequest(scenes=[maximal_request().scenes[0]]).SerializeToString()
-    small = pb.RefineRequest.FromString(small)
+    request = maximal_request()
+    big = request.SerializeToString()
+    small = pb.RefineRequest(scenes=[request.scenes[0]])  # a copy: 8 agents, 16 lanes of the first scene
     del small.scenes[0].agents[8:]
     del small.scenes[0].lanes[16:]
     small_b = small.SerializeToString()
@@ -139,7 +139,7 @@ def main() -> int:
     args = p.parse_args()
     os.sched_setaffinity(0, {args.client_cpu})
     args.out.mkdir(parents=True, exist_ok=True)
-    proc, port = start_server(args.server_cpu, args.out / "port")
+    proc, port = start_server(args.server_cpu)
     target = f"127.0.0.1:{port}"
     write = lambda name, obj: (args.out / name).write_text(json.dumps(obj, indent=2) + "\n")  # noqa: E731
     try:

@@ -105,13 +105,10 @@ class MicroBatcher:
         batches = max(-(-self._queued_scenes // lim.max_scenes), -(-self._queued_slots // lim.max_agents))
         return (running + self.cost.seconds(self._queued_slots, batches)) / lim.workers
 
-    def queue_full(self, extra_scenes: int = 0) -> bool:
-        return self._queued_scenes + extra_scenes > self._limits.max_queue
-
     def check_queue(self, extra_scenes: int = 0) -> None:
         """Raise RESOURCE_EXHAUSTED when `extra_scenes` more would overflow the queue, or when the work ahead
         is estimated to take longer than `max_wait_s` (cheap: called before decoding)."""
-        if self.queue_full(extra_scenes):
+        if self._queued_scenes + extra_scenes > self._limits.max_queue:
             raise ServiceError(
                 grpc.StatusCode.RESOURCE_EXHAUSTED,
                 f"queue full ({self._queued_scenes} scenes queued, limit "

@@ -107,6 +107,14 @@ def credentials(ca: str | None, cert: str | None = None, key: str | None = None)
     return grpc.ssl_channel_credentials(read(ca), read(key), read(cert))
 
 
+CODE_NAMES = {c.value[0]: c.name for c in grpc.StatusCode}  # status code number -> name
+
+
+def read_token(path: str | Path | None) -> str | None:
+    """The bearer token held by a file (surrounding whitespace dropped); None without a file."""
+    return Path(path).read_text().strip() if path else None
+
+
 def token_metadata(token: str | None) -> tuple[tuple[str, str], ...]:
     """Call metadata carrying a bearer token (empty without one)."""
     return (("authorization", f"Bearer {token}"),) if token else ()

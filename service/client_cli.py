@@ -89,11 +89,11 @@ def evaluate(scenes: list[Any], preds: list[np.ndarray]) -> dict[str, float]:
 def run(args: argparse.Namespace) -> int:
     import grpc
 
-    from service.client import RefinerClient, credentials, result_arrays
+    from service.client import RefinerClient, credentials, read_token, result_arrays
 
     scenes = load_scenes(args.data_root, args.recording, args.scenes, args.cache_dir)
     creds = credentials(args.tls_ca, args.tls_cert, args.tls_key) if args.tls_ca else None
-    token = Path(args.token_file).read_text().strip() if args.token_file else None
+    token = read_token(args.token_file)
     with RefinerClient(args.target, timeout_s=args.timeout_s, creds=creds, token=token) as client:
         t0 = time.perf_counter()
         if args.command == "refine":

@@ -7,7 +7,7 @@ lanes of any length are cut and resampled for all lanes of a scene at once.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,29 +80,23 @@ def _bad_coord(v: float) -> str:
     return "non-finite value" if not np.isfinite(v) else f"|value| > {MAX_ABS_COORD:g} m (metres expected)"
 
 
-def _check_values(arr: np.ndarray, path: str, field: str, index_div: int) -> None:
-    """Raise Invalid naming `field[flat index // index_div]` at each non-finite or huge value (a few)."""
+def _check_values(arr: np.ndarray, path: str, name: Callable[[int], str]) -> None:
+    """(A, N) per-agent values: raise Invalid at each non-finite or huge one (a few), naming the field
+    `agents[row].<name(col)>`."""
     bad = ~np.isfinite(arr) | (np.abs(arr) > MAX_ABS_COORD)
     if not bad.any():
         return
     raise Invalid(
         [
-            (f"{path}.agents[{row}].{field}[{col // index_div}]", _bad_coord(arr[row, col]))
+            (f"{path}.agents[{row}].{name(col)}", _bad_coord(arr[row, col]))
             for row, col in np.argwhere(bad)[:MAX_VIOLATIONS]
         ]
     )
 
 
-def _check_pose(pose: np.ndarray, path: str) -> None:
-    """(A, 3) x, y, heading: finite and within MAX_ABS_COORD; violations name the proto fields."""
-    bad = ~np.isfinite(pose) | (np.abs(pose) > MAX_ABS_COORD)
-    if bad.any():
-        raise Invalid(
-            [
-                (f"{path}.agents[{row}].{POSE_FIELDS[col]}", _bad_coord(pose[row, col]))
-                for row, col in np.argwhere(bad)[:MAX_VIOLATIONS]
-            ]
-        )
+def _packed_name(field: str, index_div: int) -> Callable[[int], str]:
+    """Field name of flat index `col` of a packed array: `field[col // index_div]`."""
+    return lambda col: f"{field}[{col // index_div}]"
 
 
 def _check_sizes(agents: Sequence[pb.Agent], path: str) -> None:
@@ -142,14 +136,14 @@ def _agents(scene: pb.Scene, path: str, need_modes: bool, need_history: bool) ->
         i = int(np.flatnonzero(ids == dup)[1])
         raise Invalid([(f"{path}.agents[{i}].id", f"duplicate agent id {dup}")])
     pose = np.array([(a.x, a.y, a.heading) for a in agents], dtype=np.float32)
-    _check_pose(pose, path)
+    _check_values(pose, path, POSE_FIELDS.__getitem__)  # x, y, heading: the proto field names
     _check_sizes(agents, path)
     for i, a in enumerate(agents):
         check_probs(a.mode_probs, f"{path}.agents[{i}].mode_probs")
     modes = None
     if need_modes:
         flat = _packed(agents, "modes_xy", MODE_FLOATS, path, f"K*T*2 = {K}*{T}*2 for Refine")
-        _check_values(flat, path, "modes_xy", T * 2)
+        _check_values(flat, path, _packed_name("modes_xy", T * 2))
         modes = flat.reshape(n, K, T, 2)
     # Predict needs every agent's history; Refine reads it where sent (an agent without it gets only its present
     # pose as history, which the refiner was trained to handle).
@@ -186,7 +180,7 @@ def _history(
         raise Invalid([(f"{path}.agents[{i}].history_valid[{H - 1}]", "the present step must be valid")])
     flat = np.where(np.repeat(valid, 2, axis=1), flat, 0.0).astype(np.float32)
     try:
-        _check_values(flat, path, "history_xy", 2)
+        _check_values(flat, path, _packed_name("history_xy", 2))
     except Invalid as e:  # re-index rows of `sub` to agent indices
         raise Invalid([(_reindex(f, rows), d) for f, d in e.violations]) from None
     hist_xy[rows] = flat.reshape(-1, H, 2)
@@ -225,7 +219,8 @@ def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
     if not fin.all():
         lane_of = np.repeat(np.arange(len(lanes)), counts // 2)
         raise Invalid([(f"{path}.lanes[{lane_of[_first_bad(~fin)]}].points_xy", "non-finite or huge value")])
-    arc = arc_lengths(pts.astype(np.float64), counts // 2)
+    pts64 = pts.astype(np.float64)
+    arc = arc_lengths(pts64, counts // 2)
     n_pieces = int(arc.pieces.sum())
     if n_pieces > io_spec.MAX_LANES:
         raise Invalid(
@@ -236,7 +231,7 @@ def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
                 )
             ]
         )
-    pieces, lane_of_piece = cut_and_resample(pts.astype(np.float64), counts // 2, arc)
+    pieces, lane_of_piece = cut_and_resample(pts64, counts // 2, arc)
     return pieces.astype(np.float32), attr[lane_of_piece]
 
 

@@ -26,12 +26,11 @@ from grpc_health.v1 import health_pb2, health_pb2_grpc
 
 from model import io_spec
 from service._proto import refiner_pb2 as pb
-from service.client import channel_options, scene_to_proto, token_metadata
+from service.client import CODE_NAMES, channel_options, scene_to_proto, token_metadata
 
 K, T, H = io_spec.NUM_MODES, io_spec.FUT_STEPS, io_spec.HIST_STEPS
 BAD_FLOATS = (float("nan"), float("inf"), float("-inf"), 1e30, -1e30, 2e5, -0.0, 1e-45)
 FAILURES = ("UNKNOWN", "INTERNAL")
-CODE_NAMES = {c.value[0]: c.name for c in grpc.StatusCode}
 
 
 def valid_scene(rng: np.random.Generator, scene_id: str, agents: int = 4, lanes: int = 3) -> pb.Scene:

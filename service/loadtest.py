@@ -25,11 +25,10 @@ import grpc
 import numpy as np
 
 from service._proto import refiner_pb2 as pb
-from service.client import channel_options
+from service.client import CODE_NAMES, channel_options
 
 METHOD = "/srefiner.v1.RefinerService/Refine"
 BACKOFF_S = 0.005  # closed loop: pause of a worker after RESOURCE_EXHAUSTED
-_CODE_NAMES = {c.value[0]: c.name for c in grpc.StatusCode}
 
 
 def build_requests(scenes: list[pb.Scene], per_request: int, count: int = 64) -> list[bytes]:
@@ -76,7 +75,7 @@ async def run_load(
                 for r in pb.RefineResponse.FromString(raw).results:
                     scenes += 1
                     if r.status.code:
-                        errors[f"scene:{_CODE_NAMES.get(r.status.code, r.status.code)}"] += 1
+                        errors[f"scene:{CODE_NAMES.get(r.status.code, r.status.code)}"] += 1
 
         t_start = time.perf_counter()
         await asyncio.gather(*(worker(w) for w in range(concurrency)))
@@ -214,13 +213,11 @@ def _scenes(args: argparse.Namespace) -> list[pb.Scene]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from service.client import token_metadata
+    from service.client import read_token, token_metadata
 
     scenes = _scenes(args)
     requests = build_requests(scenes, args.scenes_per_request)
-    metadata = token_metadata(Path(args.token_file).read_text().strip() if args.token_file else None)
+    metadata = token_metadata(read_token(args.token_file))
     if args.rate:
         report = asyncio.run(
             run_open_loop(args.target, requests, args.rate, args.duration, args.timeout_s,

@@ -103,7 +103,7 @@ class TrainConfig:
     # Validation also refines the physics reference's modes and logs them as physics_minJoint* (and
     # physics_input_minJoint*); best.pt is still chosen on the cached forecaster's modes.
     val_physics: bool = False
-    # Start from these weights (a checkpoint with "model" or "state_dict") instead of a fresh init; ignored
+    # Start from these weights (a refiner checkpoint: best.pt / last.pt, its "model") instead of a fresh init; ignored
     # when --resume finds out_dir/last.pt. Records a fine-tuning recipe in the run's config.json.
     init_checkpoint: str = ""
 

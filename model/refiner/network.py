@@ -234,7 +234,7 @@ def build_from_checkpoint(path: str | Path) -> tuple[ExportWrapper, dict[str, An
 
 TRAINING_RUN_KEYS = (
     "pred_dir", "mix_pred_dir", "mix_prob", "max_train_scenes", "epochs", "lr", "huber_beta", "final_weight",
-    "history_dropout",
+    "history_dropout", "physics_prob", "init_checkpoint",
 )
 
 
