@@ -2,9 +2,12 @@
 deadline-aware admission and dequeue, cancelled work dropped. Inference runs on an executor thread.
 
 A request's valid scenes are split into jobs that each fit the batch caps (in request order), so no request
-runs a batch larger than `max_scenes` / `max_agents`. Order of one batch cycle: wait for a free inference
-slot -> take the first job -> take every queued job that fits the caps, waiting at most `max_delay_s` for
-more -> drop cancelled jobs and jobs whose deadline cannot be met -> run.
+runs a batch larger than `max_scenes` / `max_agents`; scenes share a batch only while padding each of them to
+the batch's most agents and most lanes adds at most `max_padding` x the real agent slots and lane slots (on
+CPU a padded slot costs as much as a real one: batching scenes of unequal size is slower than running them
+one by one). Order of one batch cycle:
+wait for a free inference slot -> take the first job -> take every queued job that fits, waiting at most
+`max_delay_s` for more -> drop cancelled jobs and jobs whose deadline cannot be met -> run.
 
 Admission (service.cost.CostModel, fitted on the batches actually run): a request is refused with
 DEADLINE_EXCEEDED only when work is queued or running ahead of it and that work plus its own estimated cost
@@ -12,6 +15,17 @@ exceeds its deadline; on an idle server every request is admitted. At dequeue a 
 deadline has passed, or when its own estimated cost exceeds the time left while the cost model is fresh
 (measured within `REMEASURE_S`); a stale model is re-measured by running the job, so a wrong estimate can
 never lock clients out for longer than that.
+
+Shedding (RESOURCE_EXHAUSTED, before decoding): when the queue is full, or when the work ahead is estimated
+longer than `max_wait_s` (reason `busy`), or, under sustained overload, longer than `overload_wait_s` (reason
+`overload`). Overload is judged from demand, not from the queue: the scenes that arrived in the last
+`DEMAND_WINDOW_S` (served or not) times the average seconds per scene (over the last ~50 batches), over the
+workers' time in that window.
+Sustained overload starts when demand reaches `OVERLOAD_DEMAND` and ends when it falls below `RELEASE_DEMAND`
+(hysteresis). At 2x capacity that is detected within ~0.3 s, while the queue of a server at half load, which
+may stand for a second or more by chance, is not mistaken for it. A burst on a server with spare capacity may
+queue up to `max_wait_s` of work and is served; sustained overload keeps the queue short so admitted latency
+stays low.
 """
 
 from __future__ import annotations
@@ -34,6 +48,10 @@ from service.errors import ServiceError
 
 RunFn = Callable[[Sequence[SceneArrays]], list[Any]]
 REMEASURE_S = 1.0  # a cost model older than this is not trusted to drop work at dequeue
+DEMAND_WINDOW_S = 0.5  # arrivals counted over this window to measure demand
+OVERLOAD_DEMAND = 1.3  # demand (x the workers' capacity) that starts sustained overload
+RELEASE_DEMAND = 1.0  # demand below which sustained overload ends
+SCENE_COST_DECAY = 0.98  # per batch: the average cost of a scene follows the mix of scenes, not the last one
 
 
 @dataclass(frozen=True)
@@ -44,29 +62,61 @@ class BatchLimits:
     max_queue: int  # scenes waiting (not yet running)
     workers: int  # batches running at once
     max_wait_s: float = math.inf  # estimated wait for the work ahead beyond which new requests are shed
+    overload_wait_s: float = math.inf  # the same limit under sustained overload (<= max_wait_s)
+    max_padding: float = math.inf  # padded agent (lane) slots beyond the real ones, as a fraction of those
+
+    def fits(self, size: BatchSize) -> bool:
+        """Whether scenes of this total size may form one batch."""
+        pad = 1.0 + self.max_padding
+        padded_ok = math.isinf(pad) or (
+            size.scenes * size.widest <= pad * size.agents and size.scenes * size.most_lanes <= pad * size.lanes
+        )
+        return (size.scenes <= self.max_scenes and size.agents <= self.max_agents
+                and (size.scenes == 1 or padded_ok))
+
+
+@dataclass(frozen=True)
+class BatchSize:
+    """Scenes, their agents and lanes in all, and the most agents and lanes of one of them."""
+
+    scenes: int = 0
+    agents: int = 0
+    lanes: int = 0
+    widest: int = 0
+    most_lanes: int = 0
+
+    @staticmethod
+    def of(scenes: Sequence[SceneArrays]) -> BatchSize:
+        a, m = [s.num_agents for s in scenes], [s.num_lanes for s in scenes]
+        return BatchSize(len(scenes), sum(a), sum(m), max(a, default=0), max(m, default=0))
+
+    def __add__(self, o: BatchSize) -> BatchSize:
+        return BatchSize(self.scenes + o.scenes, self.agents + o.agents, self.lanes + o.lanes,
+                         max(self.widest, o.widest), max(self.most_lanes, o.most_lanes))
 
 
 @dataclass
 class _Job:
     scenes: Sequence[SceneArrays]
-    agents: int
+    size: BatchSize
     slots: int  # padded agent slots if run alone
     deadline: float | None  # time.monotonic() seconds
     future: asyncio.Future[list[Any]]
     enqueued: float = field(default_factory=time.monotonic)
 
 
-def split_jobs(scenes: Sequence[SceneArrays], max_scenes: int, max_agents: int) -> list[list[SceneArrays]]:
-    """Consecutive chunks of `scenes` with at most `max_scenes` scenes and `max_agents` agents each (a scene
-    larger than `max_agents` alone forms a chunk: the codec's per-scene agent limit bounds it)."""
+def split_jobs(scenes: Sequence[SceneArrays], limits: BatchLimits) -> list[list[SceneArrays]]:
+    """Consecutive chunks of `scenes` that each fit `limits` (a scene larger than `max_agents` alone forms a
+    chunk: the codec's per-scene agent limit bounds it)."""
     chunks: list[list[SceneArrays]] = []
-    agents = 0
+    size = BatchSize()
     for s in scenes:
-        if not chunks or len(chunks[-1]) >= max_scenes or agents + s.num_agents > max_agents:
+        one = BatchSize.of([s])
+        if not chunks or not limits.fits(size + one):
             chunks.append([])
-            agents = 0
+            size = BatchSize()
         chunks[-1].append(s)
-        agents += s.num_agents
+        size = size + one
     return chunks
 
 
@@ -85,6 +135,10 @@ class MicroBatcher:
         self._queued_slots = 0
         self._running: dict[int, tuple[float, float]] = {}  # batch id -> (start, estimated seconds)
         self.cost = CostModel()
+        self._arrivals: deque[tuple[float, int]] = deque()  # (time.monotonic(), scenes) in the demand window
+        self._arrived_scenes = 0
+        self._scene_s = 0.0  # seconds per scene, exponential average over the last ~50 batches
+        self._overloaded = False
         self._measured_at = -math.inf  # time.monotonic() of the last cost measurement
         self._task: asyncio.Task[None] | None = None
         self._tasks: set[asyncio.Task[None]] = set()
@@ -101,13 +155,34 @@ class MicroBatcher:
         """Estimated time until work queued or running now has finished (spread over the workers)."""
         now = time.monotonic()
         running = sum(max(0.0, est - (now - start)) for start, est in self._running.values())
-        lim = self._limits
-        batches = max(-(-self._queued_scenes // lim.max_scenes), -(-self._queued_slots // lim.max_agents))
-        return (running + self.cost.seconds(self._queued_slots, batches)) / lim.workers
+        # each queued job estimated as its own batch: jobs that do share a batch are cheaper (conservative)
+        return (running + self.cost.seconds(self._queued_slots, len(self._jobs))) / self._limits.workers
+
+    def demand(self) -> float:
+        """Work offered in the last DEMAND_WINDOW_S (arrived scenes x seconds per scene) over the workers' time."""
+        lo = time.monotonic() - DEMAND_WINDOW_S
+        while self._arrivals and self._arrivals[0][0] < lo:
+            self._arrived_scenes -= self._arrivals.popleft()[1]
+        return self._arrived_scenes * self._scene_s / (DEMAND_WINDOW_S * self._limits.workers)
+
+    def overloaded(self) -> bool:
+        """Whether the server is in sustained overload (see the module docstring)."""
+        d = self.demand()
+        if d >= OVERLOAD_DEMAND:
+            self._overloaded = True
+        elif d < RELEASE_DEMAND:
+            self._overloaded = False
+        return self._overloaded
+
+    def arrive(self, scenes: int) -> None:
+        """Count a request's scenes as offered work, then `check_queue` them (before decoding)."""
+        self._arrivals.append((time.monotonic(), scenes))
+        self._arrived_scenes += scenes
+        self.check_queue(scenes)
 
     def check_queue(self, extra_scenes: int = 0) -> None:
         """Raise RESOURCE_EXHAUSTED when `extra_scenes` more would overflow the queue, or when the work ahead
-        is estimated to take longer than `max_wait_s` (cheap: called before decoding)."""
+        is estimated to take longer than the wait limit (cheap: called before decoding)."""
         if self._queued_scenes + extra_scenes > self._limits.max_queue:
             raise ServiceError(
                 grpc.StatusCode.RESOURCE_EXHAUSTED,
@@ -115,20 +190,23 @@ class MicroBatcher:
                 f"{self._limits.max_queue}); retry with backoff",
                 "queue_full",
             )
-        wait = self.ahead_s()
-        if wait > self._limits.max_wait_s:
+        wait, lim = self.ahead_s(), self._limits
+        reason = "busy" if wait > lim.max_wait_s else "overload" if wait > lim.overload_wait_s else None
+        if reason == "overload" and not self.overloaded():
+            reason = None
+        if reason:
+            limit = lim.max_wait_s if reason == "busy" else lim.overload_wait_s
             raise ServiceError(
                 grpc.StatusCode.RESOURCE_EXHAUSTED,
-                f"busy: estimated wait {wait * 1e3:.0f} ms > limit {self._limits.max_wait_s * 1e3:.0f} ms; "
-                "retry with backoff",
-                "busy",
+                f"{reason}: estimated wait {wait * 1e3:.0f} ms > limit {limit * 1e3:.0f} ms; retry with backoff",
+                reason,
             )
 
     async def submit(self, scenes: Sequence[SceneArrays], timeout_s: float | None) -> list[Any]:
         """Queue the scenes of one request; returns one output per scene or raises ServiceError."""
         self.check_queue(len(scenes))
         lim = self._limits
-        chunks = split_jobs(scenes, lim.max_scenes, lim.max_agents)
+        chunks = split_jobs(scenes, lim)
         slots = [CostModel.slots([s.num_agents for s in c]) for c in chunks]
         busy = bool(self._jobs or self._running)
         if timeout_s is not None and busy:
@@ -142,7 +220,7 @@ class MicroBatcher:
         loop = asyncio.get_running_loop()
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         jobs = [
-            _Job(c, sum(s.num_agents for s in c), n, deadline, loop.create_future())
+            _Job(c, BatchSize.of(c), n, deadline, loop.create_future())
             for c, n in zip(chunks, slots, strict=True)
         ]
         for job in jobs:
@@ -174,9 +252,7 @@ class MicroBatcher:
         return self._pop()
 
     def _fits(self, batch: list[_Job], job: _Job) -> bool:
-        scenes = sum(len(j.scenes) for j in batch) + len(job.scenes)
-        agents = sum(j.agents for j in batch) + job.agents
-        return scenes <= self._limits.max_scenes and agents <= self._limits.max_agents
+        return self._limits.fits(sum((j.size for j in batch), job.size))
 
     async def _collect(self) -> list[_Job]:
         batch = [await self._next_job()]
@@ -239,6 +315,9 @@ class MicroBatcher:
         else:
             self._measured_at = time.monotonic()
             self.cost.observe(slots, self._measured_at - t0)
+            per_scene = (self._measured_at - t0) / len(scenes)
+            keep = SCENE_COST_DECAY if self._scene_s else 0.0
+            self._scene_s = keep * self._scene_s + (1.0 - keep) * per_scene
             i = 0
             for job in batch:
                 if not job.future.done():

@@ -84,9 +84,18 @@ def result_arrays(res: pb.SceneResult) -> dict[str, np.ndarray]:
 
 # Client-side load balancing and health checking: round_robin over every address the target resolves to, and
 # per backend a watch of grpc.health.v1 readiness ("" service), so a draining or unready replica gets no new
-# calls (they go to the others, or fail at once with UNAVAILABLE when none is ready, which retry policies
-# retry) instead of racing its shutdown.
-SERVICE_CONFIG = json.dumps({"loadBalancingConfig": [{"round_robin": {}}], "healthCheckConfig": {"serviceName": ""}})
+# calls (they go to the others) instead of racing its shutdown. A call that still meets UNAVAILABLE (a
+# replica that stopped between the watch and the call, or no replica ready yet) is retried by the channel:
+# Refine, Predict and GetModelInfo are pure functions of their request, so a retry is safe.
+SERVICE_CONFIG = json.dumps({
+    "loadBalancingConfig": [{"round_robin": {}}],
+    "healthCheckConfig": {"serviceName": ""},
+    "methodConfig": [{
+        "name": [{"service": "srefiner.v1.RefinerService"}],
+        "retryPolicy": {"maxAttempts": 4, "initialBackoff": "0.05s", "maxBackoff": "0.5s",
+                        "backoffMultiplier": 2, "retryableStatusCodes": ["UNAVAILABLE"]},
+    }],
+})
 
 
 def channel_options(

@@ -43,6 +43,10 @@ class SceneArrays:
     def num_agents(self) -> int:
         return int(self.ids.shape[0])
 
+    @property
+    def num_lanes(self) -> int:
+        return int(self.lanes.shape[0])
+
 
 class Invalid(Exception):
     """A scene failed validation; `violations` are (field path, description)."""

@@ -23,7 +23,12 @@ class ServiceConfig:
     drain_delay_s: on SIGTERM, time between readiness NOT_SERVING and refusing new work (lets probes
         and load balancers see NOT_SERVING first).
     max_queue_wait_ms: a request is shed (RESOURCE_EXHAUSTED) when the work already queued or running is
-        estimated to take longer than this; bounds the latency of admitted requests under overload.
+        estimated to take longer than this (a burst on a server with spare capacity queues up to this).
+    max_batch_padding: scenes share a batch only while padding them to the widest adds at most this fraction
+        of their real agent slots (0 = only scenes of equal agent count share a batch).
+    overload_queue_wait_ms: the same limit under sustained overload (scenes offered in the last 0.5 s need
+        at least 1.3x the workers' time, until below 1x); keeps admitted latency low when offered load exceeds
+        capacity. <= max_queue_wait_ms.
     metrics_host: bind address of /metrics (empty = `host`), e.g. 127.0.0.1 for a local scraper only.
     token_file: bearer tokens, one per line (`#` comments); set, every RPC but health needs
         `authorization: Bearer <token>` (e.g. a Kubernetes Secret mounted as a file).
@@ -46,9 +51,11 @@ class ServiceConfig:
     inference_workers: int = 1
     max_batch_scenes: int = 32
     max_batch_agents: int = 256
+    max_batch_padding: float = 0.1
     max_queue_delay_ms: float = 2.0
     max_queue: int = 256
-    max_queue_wait_ms: float = 50.0
+    max_queue_wait_ms: float = 250.0
+    overload_queue_wait_ms: float = 50.0
     grace_s: float = 10.0
     drain_delay_s: float = 0.0
     max_message_bytes: int = 32 * 1024 * 1024
@@ -81,7 +88,11 @@ class ServiceConfig:
         ):
             _check(getattr(self, name) >= 1, f"{name} must be >= 1")
         _check(self.max_queue_delay_ms >= 0, "max_queue_delay_ms must be >= 0")
-        _check(self.max_queue_wait_ms > 0, "max_queue_wait_ms must be > 0")
+        _check(self.max_batch_padding >= 0, "max_batch_padding must be >= 0")
+        _check(
+            0 < self.overload_queue_wait_ms <= self.max_queue_wait_ms,
+            "need 0 < overload_queue_wait_ms <= max_queue_wait_ms",
+        )
         _check(self.grace_s >= 0 and self.drain_delay_s >= 0, "grace_s and drain_delay_s must be >= 0")
         _check((self.tls_cert is None) == (self.tls_key is None), "tls_cert and tls_key go together")
         _check(

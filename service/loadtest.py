@@ -116,6 +116,7 @@ async def run_open_loop(
     ok_lat: list[float] = []
     refused_lat: list[float] = []
     per_s: dict[int, Counter[str]] = {}
+    per_s_ok_lat: dict[int, list[float]] = {}
     ok_scenes = 0
     async with grpc.aio.insecure_channel(target, options=channel_options()) as ch:
         call = ch.unary_unary(METHOD)
@@ -139,16 +140,19 @@ async def run_open_loop(
                 sec["refused" if refused else e.code().name] += 1
                 return
             ok_lat.append(time.perf_counter() - t0)
+            per_s_ok_lat.setdefault(int(t0 - t_start), []).append(ok_lat[-1])
             codes["OK"] += 1
             sec["OK"] += 1
             ok_scenes += sum(1 for r in pb.RefineResponse.FromString(raw).results if r.status.code == 0)
 
         tasks: set[asyncio.Task[None]] = set()
         next_t, i = 0.0, 0
+        late: list[float] = []  # how far behind its schedule each send was (the generator's own stalls)
         while next_t < duration_s:
             delay = t_start + next_t - time.perf_counter()
             if delay > 0:
                 await asyncio.sleep(delay)
+            late.append(max(0.0, time.perf_counter() - t_start - next_t))
             if len(tasks) < max_inflight:
                 task = asyncio.ensure_future(one(i))
                 tasks.add(task)
@@ -170,7 +174,11 @@ async def run_open_loop(
         "goodput_scenes_per_s": ok_scenes / duration_s,
         "ok_latency_ms": _pct(ok_lat),
         "refused_latency_ms": _pct(refused_lat),
-        "per_second": [dict(per_s.get(k, {})) for k in range(int(duration_s) + 1)],
+        "send_lateness_ms": _pct(late) | {"max": 1e3 * max(late, default=0.0)},
+        "per_second": [
+            dict(per_s.get(k, {})) | ({"ok_p99_ms": _pct(per_s_ok_lat[k])["p99"]} if k in per_s_ok_lat else {})
+            for k in range(int(duration_s) + 1)
+        ],
         "recovery": recovery,
     }
 

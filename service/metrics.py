@@ -68,8 +68,8 @@ INFLIGHT = Gauge("srefiner_inflight_requests", "RPCs being handled")
 REQUESTS = Counter("srefiner_requests_total", "RPCs by method and final gRPC code", ["method", "code"])
 REJECTIONS = Counter(
     "srefiner_rejections_total",
-    "Refused work: queue_full/busy/deadline/cancelled/too_large/unauthenticated/permission_denied per request, "
-    "invalid per scene",
+    "Refused work: queue_full/busy/overload/deadline/cancelled/too_large/unauthenticated/permission_denied per "
+    "request, invalid per scene",
     ["reason"],
 )
 NONFINITE = Counter(

@@ -145,6 +145,8 @@ class RefinerServer:
             cfg.max_queue,
             cfg.inference_workers,
             cfg.max_queue_wait_ms / 1e3,
+            cfg.overload_queue_wait_ms / 1e3,
+            cfg.max_batch_padding,
         )
         st = self.state
         st.engine = engine

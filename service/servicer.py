@@ -201,7 +201,7 @@ class RefinerServicer:
         refine = method == "Refine"
         batcher = st.refine if refine else st.predict
         assert batcher is not None
-        batcher.check_queue(len(request.scenes))  # shed before any decoding
+        batcher.arrive(len(request.scenes))  # counted as demand, shed before any decoding
         _check_request_size(request)
         results: list[pb.SceneResult] = [pb.SceneResult(scene_id=s.scene_id) for s in request.scenes]
         if st.decoder is not None and request.ByteSize() > INLINE_DECODE_BYTES:

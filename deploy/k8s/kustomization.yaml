@@ -10,6 +10,7 @@ resources:
   - configmap.yaml
   - deployment.yaml
   - service.yaml
+  - service-grpc.yaml
   - service-metrics.yaml
   - hpa.yaml
   - pdb.yaml

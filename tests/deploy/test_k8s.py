@@ -68,7 +68,7 @@ def test_kustomization_renders_every_resource(tool, tmp_path: Path) -> None:  # 
     assert sorted(listed) == sorted(p.name for p in manifests())  # nothing unlisted, nothing missing
     kinds = sorted(d["kind"] for d in render(tool, K8S, tmp_path))
     assert kinds == sorted(["ConfigMap", "Deployment", "HorizontalPodAutoscaler", "NetworkPolicy",
-                            "PodDisruptionBudget", "Service", "Service", "ServiceAccount"])
+                            "PodDisruptionBudget", "Service", "Service", "Service", "ServiceAccount"])
 
 
 def test_queue_depth_overlay_adds_a_pods_metric(tool, tmp_path: Path) -> None:  # noqa: ANN001
@@ -103,11 +103,14 @@ def test_probes_use_the_servers_health_names() -> None:
 
 
 def test_services_target_named_ports() -> None:
-    svc, headless = load("service.yaml"), load("service-metrics.yaml")
+    svc, headless, grpc_svc = load("service.yaml"), load("service-metrics.yaml"), load("service-grpc.yaml")
     assert {p["targetPort"] for p in svc["spec"]["ports"]} == {"grpc", "metrics"}
     assert headless["spec"]["clusterIP"] == "None" and headless["spec"]["publishNotReadyAddresses"] is True
+    # gRPC clients balance per call over the pod addresses only if the Service is headless and lists ready pods
+    assert grpc_svc["spec"]["clusterIP"] == "None" and not grpc_svc["spec"].get("publishNotReadyAddresses")
+    assert [p["targetPort"] for p in grpc_svc["spec"]["ports"]] == ["grpc"]
     selector = load("deployment.yaml")["spec"]["selector"]["matchLabels"]
-    for doc in (svc, headless, load("pdb.yaml")):
+    for doc in (svc, headless, grpc_svc, load("pdb.yaml")):
         sel = doc["spec"]["selector"]
         assert sel.get("matchLabels", sel) == selector
 

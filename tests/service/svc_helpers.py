@@ -1,9 +1,17 @@
-"""Service test helpers: server on 127.0.0.1:0 on its own loop thread, metrics, synthetic scenes."""
+"""Service test helpers: server on 127.0.0.1:0 on its own loop thread, `srefiner serve` subprocesses, metrics,
+synthetic scenes."""
 
 from __future__ import annotations
 
 import asyncio
+import os
+import re
+import socket
+import subprocess
+import sys
 import threading
+import time
+import urllib.request
 
 import grpc
 import numpy as np
@@ -16,6 +24,40 @@ from service.config import ServiceConfig
 from service.server import RefinerServer
 
 K, T = io_spec.NUM_MODES, io_spec.FUT_STEPS
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def start_subprocess_server(model_dir, metrics_port: int, *flags: str, drain_delay_s: float = 1.0):  # noqa: ANN001, ANN201
+    """`python -m service` on 127.0.0.1 (gRPC port 0) with these extra flags; returns (Popen, gRPC port) once
+    it logs "ready". The caller stops it (SIGTERM, then kill in a finally)."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "SREFINER_DRAIN_DELAY_S": str(drain_delay_s)}
+    cmd = [sys.executable, "-m", "service", "--port", "0", "--metrics-port", str(metrics_port),
+           "--model-dir", str(model_dir), *flags]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    deadline = time.monotonic() + 30
+    port = None
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()  # type: ignore[union-attr]
+        if m := re.search(r"listening on 127\.0\.0\.1:(\d+)", line):
+            port = int(m.group(1))
+        if "ready" in line and port:
+            return proc, port
+        if not line and proc.poll() is not None:
+            break
+    proc.kill()
+    raise AssertionError("server did not become ready")
+
+
+def scrape(metrics_port: int, pattern: str) -> float:
+    """The value of the first /metrics line matching `pattern` (a regex for the name and labels), 0 if none."""
+    text = urllib.request.urlopen(f"http://127.0.0.1:{metrics_port}/metrics", timeout=5).read().decode()
+    m = re.search(rf"^{pattern} (\S+)$", text, re.M)
+    return float(m.group(1)) if m else 0.0
 
 
 class ServerThread:

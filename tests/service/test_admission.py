@@ -1,5 +1,5 @@
-"""Admission: the online cost model, request splitting, and the lock-out sequence that used to refuse every
-small request after one large one."""
+"""Admission: the online cost model, request splitting, the lock-out sequence that used to
+refuse every small request after one large one, and bursts served where sustained overload is shed."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 from svc_helpers import metric, synthetic_scene
 
 from service._proto import refiner_pb2 as pb
-from service.batcher import split_jobs
+from service.batcher import BatchLimits, split_jobs
 from service.codec import SceneArrays
 from service.cost import CostModel
 
@@ -44,15 +44,24 @@ def _arrays(agents: int) -> SceneArrays:
 
 def test_split_jobs_respects_both_caps_in_request_order():
     scenes = [_arrays(n) for n in (100, 100, 30, 128, 1, 1, 1)]
-    chunks = split_jobs(scenes, max_scenes=3, max_agents=200)
+    chunks = split_jobs(scenes, BatchLimits(3, 200, 0.0, 64, 1))
     assert [[s.num_agents for s in c] for c in chunks] == [[100, 100], [30, 128, 1], [1, 1]]
     assert [s for c in chunks for s in c] == scenes
+
+
+def test_split_jobs_keeps_padding_within_the_limit():
+    scenes = [_arrays(n) for n in (10, 10, 11, 30, 9, 9, 9, 100)]
+    chunks = split_jobs(scenes, BatchLimits(32, 256, 0.0, 64, 1, max_padding=0.1))
+    # 10+10+11: 3 x 11 = 33 slots for 31 agents (6 %); +30 would pad 4 x 30 = 120 slots for 61 agents
+    assert [[s.num_agents for s in c] for c in chunks] == [[10, 10, 11], [30], [9, 9, 9], [100]]
+    assert [s for c in chunks for s in c] == scenes
+    assert len(split_jobs(scenes, BatchLimits(32, 256, 0.0, 64, 1))) == 1  # no padding limit: one chunk
 
 
 def test_no_lock_out_after_a_maximal_request(make_server):
     """One large legal request (split into batches of <= 256 agents), then 1-scene requests with a 1 s deadline
     all succeed at once: the estimate follows each request's own size."""
-    srv = make_server(max_batch_agents=256, max_queue_wait_ms=50.0)
+    srv = make_server(max_batch_agents=256, max_queue_wait_ms=50.0, overload_queue_wait_ms=50.0)
     srv.slow_down("refiner", 0.0, per_slot_s=0.002)  # 2 ms per padded agent slot
     big = pb.RefineRequest(scenes=[synthetic_scene(f"b{i}", agents=128, seed=i) for i in range(4)])
     before = metric("srefiner_batch_agents_count", model="refiner")
@@ -73,21 +82,40 @@ def test_open_loop_overload_keeps_goodput_refuses_fast_and_recovers(make_server)
 
     from service.loadtest import build_requests, run_open_loop
 
-    srv = make_server(max_batch_scenes=1, max_queue=64, max_queue_wait_ms=100.0)
+    srv = make_server(max_batch_scenes=1, max_queue=64, max_queue_wait_ms=250.0, overload_queue_wait_ms=100.0)
     srv.slow_down("refiner", 0.02)
     requests = build_requests([synthetic_scene(f"o{i}", agents=4, seed=i) for i in range(8)], 1, count=8)
     target = f"127.0.0.1:{srv.port}"
+    before = metric("srefiner_rejections_total", reason="overload")
     r = asyncio.run(run_open_loop(target, requests, rate=100.0, duration_s=3.0, timeout_s=0.5, recovery_s=2.0))
+    assert metric("srefiner_rejections_total", reason="overload") > before + 50  # sustained overload detected
     capacity = 1 / 0.02
     assert r["goodput_scenes_per_s"] >= 0.8 * capacity * 0.9, r  # 10 % for the fixture model's own time
     assert r["codes"].get("OK", 0) + r["refused_latency_ms"]["n"] >= 0.9 * r["sent"], r  # few client timeouts
     assert r["refused_latency_ms"]["p50"] < 10, r
-    assert r["ok_latency_ms"]["p99"] < 0.1 * 1e3 + 100, r  # bounded by the wait limit plus one batch (+ slack)
+    # the first ~0.3 s may queue up to the burst limit (250 ms); after that the overload limit holds (100 ms)
+    # (with the burst limit alone the queue would stand at ~250 ms and the p50 would exceed 250 ms)
+    assert r["ok_latency_ms"]["p50"] < 0.1 * 1e3 + 60, r  # overload limit plus one batch (+ slack)
+    assert r["ok_latency_ms"]["p99"] < 0.25 * 1e3 + 100, r  # burst limit plus one batch (+ slack)
     assert r["recovery"]["recovered_after_s"] < 2.0 and r["recovery"]["ok"] > 0, r
 
 
+def test_a_burst_on_an_idle_server_is_queued_not_shed(make_server):
+    """Ten requests at once (~200 ms of work) on a server with spare capacity: all served although the work
+    ahead of the last ones exceeds the overload limit (50 ms); the burst limit (400 ms) applies."""
+    srv = make_server(max_batch_scenes=1, max_queue_wait_ms=400.0, overload_queue_wait_ms=50.0)
+    srv.slow_down("refiner", 0.02)
+    req = pb.RefineRequest(scenes=[synthetic_scene("b", agents=3)])
+    srv.stub.Refine(req, timeout=10)  # the cost model learns ~20 ms per batch
+    time.sleep(1.1)  # an idle window
+    before = [metric("srefiner_rejections_total", reason=r) for r in ("busy", "overload")]
+    burst = [srv.stub.Refine.future(req, timeout=10) for _ in range(10)]
+    assert all(f.result().results[0].status.code == 0 for f in burst)
+    assert [metric("srefiner_rejections_total", reason=r) for r in ("busy", "overload")] == before
+
+
 def test_busy_server_sheds_before_decoding(make_server):
-    srv = make_server(max_queue_wait_ms=50.0)
+    srv = make_server(max_queue_wait_ms=50.0, overload_queue_wait_ms=50.0)
     srv.slow_down("refiner", 0.3)
     req = pb.RefineRequest(scenes=[synthetic_scene("w", agents=3)])
     srv.stub.Refine(req, timeout=10)  # the cost model learns ~0.3 s per batch

@@ -155,8 +155,9 @@ def test_metrics_increase_and_are_exported(server):
     assert metric("srefiner_request_latency_seconds_count", **labels) == before["req"] + 1
     assert metric("srefiner_scene_latency_seconds_count", agents="1-8", **labels) == before["scene"] + 1
     assert metric("srefiner_scene_latency_seconds_count", agents="17-32", **labels) == before["scene17"] + 1
-    assert metric("srefiner_inference_seconds_count", model="refiner") >= before["inf"] + 1
-    assert metric("srefiner_queue_time_seconds_count", model="refiner") == before["queue"] + 1
+    # 5 and 20 agents: padding the first to 20 would triple its slots, so the two scenes run as two batches
+    assert metric("srefiner_inference_seconds_count", model="refiner") == before["inf"] + 2
+    assert metric("srefiner_queue_time_seconds_count", model="refiner") == before["queue"] + 2
     text = (
         urllib.request.urlopen(f"http://127.0.0.1:{server.server.metrics_port}/metrics", timeout=5)
         .read()

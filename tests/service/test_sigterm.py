@@ -2,77 +2,34 @@
 
 from __future__ import annotations
 
-import os
-import re
 import signal
-import socket
 import subprocess
-import sys
 import time
-import urllib.request
 
 import grpc
 from grpc_health.v1 import health_pb2, health_pb2_grpc
-from svc_helpers import synthetic_scene
+from svc_helpers import free_port, scrape, start_subprocess_server, synthetic_scene
 
 from service._proto import refiner_pb2 as pb
 from service._proto import refiner_pb2_grpc as pb_grpc
 from service.client import channel_options
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _admitted(metrics_port: int) -> float:
     """Refine requests the server has admitted so far: in flight + answered OK."""
-    text = urllib.request.urlopen(f"http://127.0.0.1:{metrics_port}/metrics", timeout=5).read().decode()
-    inflight = re.search(r"^srefiner_inflight_requests (\S+)$", text, re.M)
-    ok = re.search(r'^srefiner_requests_total\{code="OK",method="Refine"\} (\S+)$', text, re.M)
-    return (float(inflight.group(1)) if inflight else 0.0) + (float(ok.group(1)) if ok else 0.0)
+    return scrape(metrics_port, "srefiner_inflight_requests") + scrape(
+        metrics_port, r'srefiner_requests_total\{code="OK",method="Refine"\}'
+    )
 
 
 def _start(model_dir, metrics_port: int) -> tuple[subprocess.Popen, int]:  # noqa: ANN001
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "SREFINER_DRAIN_DELAY_S": "1.0"}
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "service",
-            "--port",
-            "0",
-            "--metrics-port",
-            str(metrics_port),
-            "--model-dir",
-            str(model_dir),
-            "--grace-s",
-            "10",
-            "--max-queue-wait-ms",
-            "60000",  # every request of the burst is admitted (shedding is tested in test_admission)
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        env=env,
-    )
-    deadline = time.monotonic() + 30
-    port = None
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if m := re.search(r"listening on 127\.0\.0\.1:(\d+)", line):
-            port = int(m.group(1))
-        if "ready" in line and port:
-            return proc, port
-        if not line and proc.poll() is not None:
-            break
-    proc.kill()
-    raise AssertionError("server did not become ready")
+    # every request of the burst is admitted (shedding is tested in test_admission)
+    return start_subprocess_server(model_dir, metrics_port, "--grace-s", "10", "--max-queue-wait-ms", "60000",
+                                   "--overload-queue-wait-ms", "60000")
 
 
 def test_sigterm_drains_admitted_requests(model_dir):
-    metrics_port = _free_port()
+    metrics_port = free_port()
     proc, port = _start(model_dir, metrics_port)
     try:
         ch = grpc.insecure_channel(f"127.0.0.1:{port}", channel_options())
@@ -83,7 +40,8 @@ def test_sigterm_drains_admitted_requests(model_dir):
         deadline = time.monotonic() + 15
         while _admitted(metrics_port) < len(futures) and time.monotonic() < deadline:
             time.sleep(0.005)  # SIGTERM only once every request is admitted (in flight or answered)
-        assert _admitted(metrics_port) == len(futures)
+        # >=: a request finishing between the two gauge reads may be counted in both (in flight, then OK)
+        assert _admitted(metrics_port) >= len(futures)
         proc.send_signal(signal.SIGTERM)
         time.sleep(0.1)
         status = health.Check(health_pb2.HealthCheckRequest(service=""), timeout=5).status
@@ -107,7 +65,7 @@ def test_requests_during_the_drain_get_unavailable_never_cancelled(model_dir):
     NOT_SERVING, or the server refused it); none is CANCELLED, which retry policies would not retry."""
     from concurrent.futures import ThreadPoolExecutor
 
-    metrics_port = _free_port()
+    metrics_port = free_port()
     proc, port = _start(model_dir, metrics_port)
     codes: list[str] = []
     req = pb.RefineRequest(scenes=[synthetic_scene("d", agents=8)])
