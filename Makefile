@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 DATA_ROOT ?= ../shared/data/interaction
 STAMP := $(VENV)/.installed
 
-.PHONY: install test serve lint protos image image-test clean-cache
+.PHONY: install test serve lint protos cpp image image-test clean-cache
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -22,7 +22,11 @@ install: $(STAMP)
 protos: install
 	$(BIN)/python scripts/gen_protos.py
 
-test: install
+# The C++ client (clients/cpp): apt packages when missing, then CMake into build/cpp.
+cpp:
+	scripts/cpp_client.sh
+
+test: install cpp
 	$(BIN)/python -m pytest -q tests
 
 lint: install

@@ -14,6 +14,7 @@ The dict is metadata copied into the sidecar JSON (e.g. {"version": ..., "traini
 from __future__ import annotations
 
 import argparse
+import datetime
 import hashlib
 import json
 import warnings
@@ -27,6 +28,10 @@ from model import io_spec
 from model.io_spec import ModelContract
 
 OPSET = 17
+# Semantic version of each shipped model: major = tensor contract (model/io_spec.py), minor = a retrained or
+# re-architected network, patch = the same weights re-exported. The version string adds the training data
+# and the export date as semver build metadata, e.g. "1.0.0+interaction-train.20261216".
+MODEL_SEMVER = {"baseline": "1.0.0", "refiner": "0.1.0"}
 
 
 def sha256_file(path: str | Path) -> str:
@@ -125,12 +130,19 @@ def _pin_static_output_dims(proto: Any, contract: ModelContract) -> None:
                 dim.dim_param = axis
 
 
+def model_version(name: str, day: datetime.date | None = None) -> str:
+    """`<semver>+<training data tag>.<YYYYMMDD>` for a shipped model (MODEL_SEMVER), exported on `day`."""
+    from model.data.split import TRAINING_TAG
+
+    return f"{MODEL_SEMVER[name]}+{TRAINING_TAG}.{(day or datetime.date.today()):%Y%m%d}"
+
+
 def sidecar_dict(contract: ModelContract, path: Path, metadata: Mapping[str, Any]) -> dict[str, Any]:
     import torch
 
     return {
         "model": contract.name,
-        "version": str(metadata.get("version", "0.0.0")),
+        "version": str(metadata.get("version") or model_version(contract.name)),
         "sha256": sha256_file(path),
         "onnx_file": path.name,
         "opset": OPSET,
@@ -142,9 +154,15 @@ def sidecar_dict(contract: ModelContract, path: Path, metadata: Mapping[str, Any
         "tt_radius": io_spec.TT_RADIUS,
         "tl_radius": io_spec.TL_RADIUS,
         "lane_points": io_spec.LANE_POINTS,
-        "training_data": metadata.get("training_data", "unknown"),
+        "training_data": metadata.get("training_data") or _training_data(),
         "metadata": {k: v for k, v in metadata.items() if k not in ("version", "training_data")},
     }
+
+
+def _training_data() -> str:
+    from model.data.split import TRAINING_DATA
+
+    return TRAINING_DATA
 
 
 def parity_max_abs_err(

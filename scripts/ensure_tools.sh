@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Install the system tools that the deploy tests and `make image` need, only when missing.
-# Usage: scripts/ensure_tools.sh [prometheus] [containers]   (no argument: both)
+# Usage: scripts/ensure_tools.sh [prometheus] [containers] [cpp]   (no argument: prometheus and containers)
 # Fails loudly (non-zero exit) when a tool cannot be installed.
 set -euo pipefail
 
@@ -19,6 +19,13 @@ for g in "${groups[@]}"; do
       done
       [ -x /usr/lib/cni/bridge ] || need+=(containernetworking-plugins)
       command -v iptables >/dev/null || need+=(iptables) ;;
+    cpp)  # the C++ client (clients/cpp): compiler, CMake, gRPC C++ and protoc with its gRPC plugin
+      command -v g++ >/dev/null || need+=(g++)
+      command -v cmake >/dev/null || need+=(cmake)
+      command -v pkg-config >/dev/null || need+=(pkg-config)
+      command -v protoc >/dev/null || need+=(protobuf-compiler)
+      command -v grpc_cpp_plugin >/dev/null || need+=(protobuf-compiler-grpc)
+      pkg-config --exists grpc++ 2>/dev/null || need+=(libgrpc++-dev libprotobuf-dev) ;;
     *) echo "ensure_tools: unknown group '$g'" >&2; exit 2 ;;
   esac
 done
@@ -37,5 +44,6 @@ for g in "${groups[@]}"; do
   case "$g" in
     prometheus) prometheus --version 2>&1 | head -1; promtool --version 2>&1 | head -1 ;;
     containers) buildah --version; podman --version ;;
+    cpp) echo "grpc++ $(pkg-config --modversion grpc++), $(protoc --version)" ;;
   esac
 done

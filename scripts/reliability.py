@@ -42,18 +42,30 @@ from service.loadtest import build_requests, run_load, run_open_loop  # noqa: E4
 RECORDING = "DR_USA_Roundabout_FT/vehicle_tracks_008"  # a validation recording (model/data/split.py)
 
 
-def start_server(cpu: int) -> tuple[subprocess.Popen, int]:
-    cmd = ["taskset", "-c", str(cpu), str(ROOT / ".venv/bin/srefiner"), "serve", "--port", "0",
-           "--metrics-port", "-1", "--inference-workers", "1"]
+def start_server(cpu: int | None, workers: int = 1) -> tuple[subprocess.Popen, int, int]:
+    """`srefiner serve` (shipped models) pinned to `cpu` (None: not pinned) with `workers` inference workers;
+    returns (process, gRPC port, metrics port) once it is ready."""
+    pin = ["taskset", "-c", str(cpu)] if cpu is not None else []
+    cmd = [*pin, str(ROOT / ".venv/bin/srefiner"), "serve", "--port", "0", "--metrics-port", "0",
+           "--inference-workers", str(workers)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
                             env={**os.environ, "OMP_NUM_THREADS": "1"})
-    port = None
+    port = metrics = None
     for line in proc.stdout:  # type: ignore[union-attr]
-        if m := re.search(r"listening on 127\.0\.0\.1:(\d+)", line):
-            port = int(m.group(1))
-        if "ready" in line and port:
-            return proc, port
+        if m := re.search(r"listening on 127\.0\.0\.1:(\d+) \(metrics (\d+)\)", line):
+            port, metrics = int(m.group(1)), int(m.group(2))
+        if "ready" in line and port and metrics:
+            return proc, port, metrics
     raise SystemExit("server did not start")
+
+
+def rejections(metrics_port: int) -> dict[str, float]:
+    """The server's srefiner_rejections_total by reason so far (non-zero ones)."""
+    import urllib.request
+
+    text = urllib.request.urlopen(f"http://127.0.0.1:{metrics_port}/metrics", timeout=5).read().decode()
+    found = re.findall(r'^srefiner_rejections_total\{reason="(\w+)"\} (\S+)$', text, re.M)
+    return {k: float(v) for k, v in found if float(v)}
 
 
 def rss_mb(pid: int) -> float:
@@ -126,6 +138,10 @@ def step_maximal(port: int) -> dict:
     }
 
 
+def _delta(after: dict[str, float], before: dict[str, float]) -> dict[str, float]:
+    return {k: v - before.get(k, 0.0) for k, v in after.items() if v - before.get(k, 0.0)}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", type=Path, default=ROOT / "artifacts" / "reliability")
@@ -139,7 +155,7 @@ def main() -> int:
     args = p.parse_args()
     os.sched_setaffinity(0, {args.client_cpu})
     args.out.mkdir(parents=True, exist_ok=True)
-    proc, port = start_server(args.server_cpu)
+    proc, port, metrics_port = start_server(args.server_cpu)
     target = f"127.0.0.1:{port}"
     write = lambda name, obj: (args.out / name).write_text(json.dumps(obj, indent=2) + "\n")  # noqa: E731
     try:
@@ -154,7 +170,9 @@ def main() -> int:
         if "overload" not in args.skip:
             unloaded = asyncio.run(run_open_loop(target, reqs, 0.3 * capacity, 20.0, 1.0))
             write("unloaded.json", unloaded)
+            before = rejections(metrics_port)
             over = asyncio.run(run_open_loop(target, reqs, 2.0 * capacity, args.overload_s, 1.0))
+            over["server_rejections"] = _delta(rejections(metrics_port), before)
             summary = {
                 "capacity_scenes_per_s": capacity,
                 "goodput_over_capacity": over["goodput_scenes_per_s"] / capacity,
@@ -183,8 +201,10 @@ def main() -> int:
                 task.cancel()
                 return r
 
+            before = rejections(metrics_port)
             r = asyncio.run(soak())
-            r.pop("per_second")
+            r["server_rejections"] = _delta(rejections(metrics_port), before)
+            r["seconds_with_refusals"] = [i for i, sec in enumerate(r.pop("per_second")) if sec.get("refused")]
             base = next(m for t, m in samples if t >= 30) if any(t >= 30 for t, _ in samples) else samples[0][1]
             errors = {k: v for k, v in r["codes"].items() if k != "OK"}
             write("soak.json", r | {"rss_mb": samples, "rss_after_30s_mb": base, "rss_end_mb": samples[-1][1],

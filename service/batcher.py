@@ -19,7 +19,7 @@ never lock clients out for longer than that.
 Shedding (RESOURCE_EXHAUSTED, before decoding): when the queue is full, or when the work ahead is estimated
 longer than `max_wait_s` (reason `busy`), or, under sustained overload, longer than `overload_wait_s` (reason
 `overload`). Overload is judged from demand, not from the queue: the scenes that arrived in the last
-`DEMAND_WINDOW_S` (served or not) times the average seconds per scene (over the last ~50 batches), over the
+`DEMAND_WINDOW_S` (served or not) times the average seconds per scene (over the last ~100 batches), over the
 workers' time in that window.
 Sustained overload starts when demand reaches `OVERLOAD_DEMAND` and ends when it falls below `RELEASE_DEMAND`
 (hysteresis). At 2x capacity that is detected within ~0.3 s, while the queue of a server at half load, which
@@ -49,9 +49,9 @@ from service.errors import ServiceError
 RunFn = Callable[[Sequence[SceneArrays]], list[Any]]
 REMEASURE_S = 1.0  # a cost model older than this is not trusted to drop work at dequeue
 DEMAND_WINDOW_S = 0.5  # arrivals counted over this window to measure demand
-OVERLOAD_DEMAND = 1.3  # demand (x the workers' capacity) that starts sustained overload
+OVERLOAD_DEMAND = 1.5  # demand (x the workers' capacity) that starts sustained overload
 RELEASE_DEMAND = 1.0  # demand below which sustained overload ends
-SCENE_COST_DECAY = 0.98  # per batch: the average cost of a scene follows the mix of scenes, not the last one
+SCENE_COST_DECAY = 0.99  # per batch: the average cost of a scene follows the mix of scenes, not the last one
 
 
 @dataclass(frozen=True)
@@ -137,7 +137,7 @@ class MicroBatcher:
         self.cost = CostModel()
         self._arrivals: deque[tuple[float, int]] = deque()  # (time.monotonic(), scenes) in the demand window
         self._arrived_scenes = 0
-        self._scene_s = 0.0  # seconds per scene, exponential average over the last ~50 batches
+        self._scene_s = 0.0  # seconds per scene, exponential average over the last ~100 batches
         self._overloaded = False
         self._measured_at = -math.inf  # time.monotonic() of the last cost measurement
         self._task: asyncio.Task[None] | None = None

@@ -32,12 +32,12 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
         "--max-queue", type=int, help="max queued scenes; beyond: RESOURCE_EXHAUSTED (default 256)"
     )
     p.add_argument(
-        "--max-queue-wait-ms", type=float, help="shed when the work ahead is estimated longer (default 250)"
+        "--max-queue-wait-ms", type=float, help="shed when the work ahead is estimated longer (default 400)"
     )
     p.add_argument(
         "--overload-queue-wait-ms",
         type=float,
-        help="the same limit under sustained overload, demand >= 1.3x capacity (default 50)",
+        help="the same limit under sustained overload, demand >= 1.5x capacity (default 50)",
     )
     p.add_argument("--grace-s", type=float, help="drain limit on SIGTERM (default 10)")
     p.add_argument(

@@ -27,7 +27,7 @@ class ServiceConfig:
     max_batch_padding: scenes share a batch only while padding them to the widest adds at most this fraction
         of their real agent slots (0 = only scenes of equal agent count share a batch).
     overload_queue_wait_ms: the same limit under sustained overload (scenes offered in the last 0.5 s need
-        at least 1.3x the workers' time, until below 1x); keeps admitted latency low when offered load exceeds
+        at least 1.5x the workers' time, until below 1x); keeps admitted latency low when offered load exceeds
         capacity. <= max_queue_wait_ms.
     metrics_host: bind address of /metrics (empty = `host`), e.g. 127.0.0.1 for a local scraper only.
     token_file: bearer tokens, one per line (`#` comments); set, every RPC but health needs
@@ -54,7 +54,7 @@ class ServiceConfig:
     max_batch_padding: float = 0.1
     max_queue_delay_ms: float = 2.0
     max_queue: int = 256
-    max_queue_wait_ms: float = 250.0
+    max_queue_wait_ms: float = 400.0
     overload_queue_wait_ms: float = 50.0
     grace_s: float = 10.0
     drain_delay_s: float = 0.0

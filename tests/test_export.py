@@ -95,3 +95,31 @@ def test_baseline_onnx_is_finite_on_zero_length_and_padded_lanes(tmp_path, real_
     got = sess.run(None, {t.name: feeds[t.name] for t in c.inputs})
     assert all(np.isfinite(g).all() for g in got)
     assert parity_max_abs_err(net, c, path, {t.name: feeds[t.name] for t in c.inputs}) < 1e-4
+
+
+def test_default_version_names_semver_training_data_and_date(tmp_path):
+    import datetime
+
+    from model.data.split import TRAINING_DATA
+    from model.export import MODEL_SEMVER, model_version
+
+    day = datetime.date(2026, 12, 16)
+    assert model_version("refiner", day) == f"{MODEL_SEMVER['refiner']}+interaction-train.20261216"
+    path = tmp_path / "refiner.onnx"
+    side = export_onnx(fixture_models.TinyRefiner(), io_spec.REFINER_CONTRACT,
+                       example_inputs(io_spec.REFINER_CONTRACT), path, {})
+    assert side["version"] == model_version("refiner") and side["training_data"] == TRAINING_DATA
+
+
+def test_shipped_sidecars_carry_meaningful_versions():
+    """Each shipped model's sidecar says which model it is (semver), what it was trained on and when it was
+    exported; the two models are told apart by more than their hashes."""
+    import re
+
+    from model.export import MODEL_SEMVER
+
+    sides = {n: json.loads((ROOT / "artifacts" / f"{n}.json").read_text()) for n in MODEL_SEMVER}
+    for name, side in sides.items():
+        assert re.fullmatch(rf"{re.escape(MODEL_SEMVER[name])}\+interaction-train\.20\d{{6}}", side["version"])
+        assert side["training_data"].startswith("INTERACTION")
+        assert side["sha256"] == sha256_file(ROOT / "artifacts" / side["onnx_file"])

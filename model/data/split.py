@@ -11,6 +11,10 @@ from pathlib import Path
 
 from model.data.interaction import find_recordings
 
+# What the shipped models were trained on (sidecar `training_data`; the version's build tag is TRAINING_TAG).
+TRAINING_DATA = "INTERACTION v1 train split without the 13 VALIDATION recordings (model/data/split.py)"
+TRAINING_TAG = "interaction-train"
+
 VALIDATION: tuple[str, ...] = (
     "DR_CHN_Roundabout_LN/vehicle_tracks_002",
     "DR_USA_Intersection_EP0/vehicle_tracks_003",

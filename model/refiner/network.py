@@ -226,7 +226,6 @@ def build_from_checkpoint(path: str | Path) -> tuple[ExportWrapper, dict[str, An
         "topology": cfg.topology,
         "reads_history": cfg.context,
         "refiner_config": asdict(cfg),
-        "training_data": "INTERACTION v1 train split",
         "training_run": _training_run(Path(path).parent / "config.json"),
     }
     return ExportWrapper(model).eval(), meta
