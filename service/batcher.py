@@ -5,9 +5,9 @@ A request's valid scenes are split into jobs that each fit the batch caps (in re
 runs a batch larger than `max_scenes` / `max_agents`; scenes share a batch only while padding each of them to
 the batch's most agents and most lanes adds at most `max_padding` x the real agent slots and lane slots (on
 CPU a padded slot costs as much as a real one: batching scenes of unequal size is slower than running them
-one by one). Order of one batch cycle:
-wait for a free inference slot -> take the first job -> take every queued job that fits, waiting at most
-`max_delay_s` for more -> drop cancelled jobs and jobs whose deadline cannot be met -> run.
+one by one). Order of one batch cycle: wait for a free inference slot -> take the first job -> take every
+queued job that fits, waiting at most `max_delay_s` for more -> drop cancelled jobs and jobs whose deadline
+cannot be met -> run.
 
 Admission (service.cost.CostModel, fitted on the batches actually run): a request is refused with
 DEADLINE_EXCEEDED only when work is queued or running ahead of it and that work plus its own estimated cost
@@ -20,12 +20,11 @@ Shedding (RESOURCE_EXHAUSTED, before decoding): when the queue is full, or when 
 longer than `max_wait_s` (reason `busy`), or, under sustained overload, longer than `overload_wait_s` (reason
 `overload`). Overload is judged from demand, not from the queue: the scenes that arrived in the last
 `DEMAND_WINDOW_S` (served or not) times the average seconds per scene (over the last ~100 batches), over the
-workers' time in that window.
-Sustained overload starts when demand reaches `OVERLOAD_DEMAND` and ends when it falls below `RELEASE_DEMAND`
-(hysteresis). At 2x capacity that is detected within ~0.3 s, while the queue of a server at half load, which
-may stand for a second or more by chance, is not mistaken for it. A burst on a server with spare capacity may
-queue up to `max_wait_s` of work and is served; sustained overload keeps the queue short so admitted latency
-stays low.
+workers' time in that window. Sustained overload starts when demand reaches `OVERLOAD_DEMAND` and ends when it
+falls below `RELEASE_DEMAND` (hysteresis, updated at every arrival). At 2x capacity that is detected within
+~0.3 s, while the queue of a server at half load, which may stand for a second or more by chance, is not
+mistaken for it. A burst on a server with spare capacity may queue up to `max_wait_s` of work and is served;
+sustained overload keeps the queue short so admitted latency stays low.
 """
 
 from __future__ import annotations
@@ -178,6 +177,7 @@ class MicroBatcher:
         """Count a request's scenes as offered work, then `check_queue` them (before decoding)."""
         self._arrivals.append((time.monotonic(), scenes))
         self._arrived_scenes += scenes
+        self.overloaded()  # the hysteresis state follows every arrival, not only the queued ones
         self.check_queue(scenes)
 
     def check_queue(self, extra_scenes: int = 0) -> None:

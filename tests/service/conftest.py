@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import subprocess
 import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -64,3 +65,38 @@ def make_server(model_dir) -> Iterator[Callable[..., ServerThread]]:
 @pytest.fixture
 def server(make_server) -> ServerThread:
     return make_server()
+
+
+# A throw-away PKI made with the openssl CLI: a CA, a server certificate for 127.0.0.1, two client
+# certificates of that CA (planner, intruder) and one of another CA (foreign).
+def _openssl(*args: str) -> None:
+    subprocess.run(["openssl", *args], check=True, capture_output=True, timeout=30)
+
+
+def _ca(d: Path, name: str) -> tuple[Path, Path]:
+    key, crt = d / f"{name}.key", d / f"{name}.crt"
+    _openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj", f"/CN={name}",
+             "-keyout", str(key), "-out", str(crt))
+    return key, crt
+
+
+def _leaf(d: Path, name: str, ca: tuple[Path, Path], san: str) -> tuple[Path, Path]:
+    key, csr, crt, ext = d / f"{name}.key", d / f"{name}.csr", d / f"{name}.crt", d / f"{name}.ext"
+    ext.write_text(f"subjectAltName={san}\n")
+    _openssl("req", "-newkey", "rsa:2048", "-nodes", "-subj", f"/CN={name}", "-keyout", str(key), "-out", str(csr))
+    _openssl("x509", "-req", "-in", str(csr), "-CA", str(ca[1]), "-CAkey", str(ca[0]), "-CAcreateserial",
+             "-days", "2", "-extfile", str(ext), "-out", str(crt))
+    return key, crt
+
+
+@pytest.fixture(scope="module")
+def pki(tmp_path_factory) -> dict[str, tuple[Path, Path]]:
+    d = tmp_path_factory.mktemp("pki")
+    ca, other = _ca(d, "ca"), _ca(d, "other-ca")
+    return {
+        "ca": ca,
+        "server": _leaf(d, "server", ca, "IP:127.0.0.1,DNS:localhost"),
+        "planner": _leaf(d, "planner", ca, "DNS:planner.example"),
+        "intruder": _leaf(d, "intruder", ca, "DNS:intruder.example"),
+        "foreign": _leaf(d, "foreign", other, "DNS:planner.example"),
+    }

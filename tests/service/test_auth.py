@@ -1,10 +1,7 @@
 """Who may call: bearer tokens (accept/reject matrix, health open), mTLS (no cert / other CA / allow-list),
-reflection off by default. Certificates are made with the openssl CLI into a temporary directory."""
+reflection off by default. Certificates come from the `pki` fixture (conftest.py, openssl CLI)."""
 
 from __future__ import annotations
-
-import subprocess
-from pathlib import Path
 
 import grpc
 import pytest
@@ -17,39 +14,6 @@ from service.auth import TokenCheck, read_tokens
 from service.client import channel_options, credentials, token_metadata
 
 REQ = pb.RefineRequest(scenes=[synthetic_scene("a", agents=2)])
-
-
-def _openssl(*args: str) -> None:
-    subprocess.run(["openssl", *args], check=True, capture_output=True, timeout=30)
-
-
-def _ca(d: Path, name: str) -> tuple[Path, Path]:
-    key, crt = d / f"{name}.key", d / f"{name}.crt"
-    _openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj", f"/CN={name}",
-             "-keyout", str(key), "-out", str(crt))
-    return key, crt
-
-
-def _leaf(d: Path, name: str, ca: tuple[Path, Path], san: str) -> tuple[Path, Path]:
-    key, csr, crt, ext = d / f"{name}.key", d / f"{name}.csr", d / f"{name}.crt", d / f"{name}.ext"
-    ext.write_text(f"subjectAltName={san}\n")
-    _openssl("req", "-newkey", "rsa:2048", "-nodes", "-subj", f"/CN={name}", "-keyout", str(key), "-out", str(csr))
-    _openssl("x509", "-req", "-in", str(csr), "-CA", str(ca[1]), "-CAkey", str(ca[0]), "-CAcreateserial",
-             "-days", "2", "-extfile", str(ext), "-out", str(crt))
-    return key, crt
-
-
-@pytest.fixture(scope="module")
-def pki(tmp_path_factory) -> dict[str, tuple[Path, Path]]:
-    d = tmp_path_factory.mktemp("pki")
-    ca, other = _ca(d, "ca"), _ca(d, "other-ca")
-    return {
-        "ca": ca,
-        "server": _leaf(d, "server", ca, "IP:127.0.0.1,DNS:localhost"),
-        "planner": _leaf(d, "planner", ca, "DNS:planner.example"),
-        "intruder": _leaf(d, "intruder", ca, "DNS:intruder.example"),
-        "foreign": _leaf(d, "foreign", other, "DNS:planner.example"),
-    }
 
 
 def test_token_file_and_constant_time_check(tmp_path):

@@ -1,7 +1,7 @@
 """The C++ client (clients/cpp, built by `make cpp`, part of `make test`) against the Python server with the
 shipped models: real INTERACTION scenes refined bit-for-bit as through service/client.py, identical per-scene
 statuses for a batch mixing good and malformed scenes, DEADLINE_EXCEEDED for an impossible deadline, health,
-bearer tokens, and the same channel service config as the Python client."""
+bearer tokens, mTLS with an allow-list, and the same channel service config as the Python client."""
 
 from __future__ import annotations
 
@@ -105,3 +105,20 @@ def test_bearer_token_is_required_and_sent(make_server, real_request, tmp_path):
     assert denied.returncode == 1 and denied.stdout.startswith("UNAUTHENTICATED"), denied.stdout
     allowed = _cpp(*target, "--token-file", str(tokens), "--quiet")
     assert allowed.returncode == 0, allowed.stdout + allowed.stderr
+
+
+def test_mtls_with_a_client_certificate(make_server, real_request, pki, tmp_path):
+    key, crt = pki["server"]
+    srv = make_server(model_dir=ARTIFACTS, tls_cert=crt, tls_key=key, tls_client_ca=pki["ca"][1],
+                      tls_client_allow="planner.example")
+    (tmp_path / "req.pb").write_bytes(real_request.SerializeToString())
+    base = ("--target", f"127.0.0.1:{srv.port}", "--in", str(tmp_path / "req.pb"), "--deadline-ms", "20000",
+            "--tls-ca", str(pki["ca"][1]), "--quiet")
+    planner_key, planner_crt = pki["planner"]
+    ok = _cpp(*base, "--tls-cert", str(planner_crt), "--tls-key", str(planner_key))
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    intruder_key, intruder_crt = pki["intruder"]
+    denied = _cpp(*base, "--tls-cert", str(intruder_crt), "--tls-key", str(intruder_key))
+    assert denied.returncode == 1 and denied.stdout.startswith("PERMISSION_DENIED"), denied.stdout
+    no_cert = _cpp(*base)
+    assert no_cert.returncode == 1 and no_cert.stdout.startswith("UNAVAILABLE"), no_cert.stdout
