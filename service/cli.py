@@ -32,7 +32,7 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
         "--max-queue", type=int, help="max queued scenes; beyond: RESOURCE_EXHAUSTED (default 256)"
     )
     p.add_argument(
-        "--max-queue-wait-ms", type=float, help="shed when the work ahead is estimated longer (default 400)"
+        "--max-queue-wait-ms", type=float, help="shed when the work ahead is estimated longer (default 800)"
     )
     p.add_argument(
         "--overload-queue-wait-ms",

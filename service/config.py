@@ -54,7 +54,7 @@ class ServiceConfig:
     max_batch_padding: float = 0.1
     max_queue_delay_ms: float = 2.0
     max_queue: int = 256
-    max_queue_wait_ms: float = 400.0
+    max_queue_wait_ms: float = 800.0
     overload_queue_wait_ms: float = 50.0
     grace_s: float = 10.0
     drain_delay_s: float = 0.0
