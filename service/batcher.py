@@ -84,6 +84,11 @@ class BatchSize:
     widest: int = 0
     most_lanes: int = 0
 
+    @property
+    def slots(self) -> int:
+        """Padded agent slots of these scenes run as one batch (B x A_max, what CostModel prices)."""
+        return self.scenes * self.widest
+
     @staticmethod
     def of(scenes: Sequence[SceneArrays]) -> BatchSize:
         a, m = [s.num_agents for s in scenes], [s.num_lanes for s in scenes]
@@ -98,7 +103,6 @@ class BatchSize:
 class _Job:
     scenes: Sequence[SceneArrays]
     size: BatchSize
-    slots: int  # padded agent slots if run alone
     deadline: float | None  # time.monotonic() seconds
     future: asyncio.Future[list[Any]]
     enqueued: float = field(default_factory=time.monotonic)
@@ -207,10 +211,10 @@ class MicroBatcher:
         self.check_queue(len(scenes))
         lim = self._limits
         chunks = split_jobs(scenes, lim)
-        slots = [CostModel.slots([s.num_agents for s in c]) for c in chunks]
+        sizes = [BatchSize.of(c) for c in chunks]
         busy = bool(self._jobs or self._running)
         if timeout_s is not None and busy:
-            need = self.ahead_s() + self.cost.seconds(sum(slots), len(chunks))
+            need = self.ahead_s() + self.cost.seconds(sum(z.slots for z in sizes), len(chunks))
             if timeout_s < need:
                 raise ServiceError(
                     grpc.StatusCode.DEADLINE_EXCEEDED,
@@ -219,14 +223,11 @@ class MicroBatcher:
                 )
         loop = asyncio.get_running_loop()
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        jobs = [
-            _Job(c, BatchSize.of(c), n, deadline, loop.create_future())
-            for c, n in zip(chunks, slots, strict=True)
-        ]
+        jobs = [_Job(c, z, deadline, loop.create_future()) for c, z in zip(chunks, sizes, strict=True)]
         for job in jobs:
             self._jobs.append(job)
             self._queued_scenes += len(job.scenes)
-            self._queued_slots += job.slots
+            self._queued_slots += job.size.slots
             m.QUEUE_DEPTH.inc(len(job.scenes))
         self._wakeup.set()
         # a cancelled RPC cancels these futures; the loop then drops the jobs
@@ -241,7 +242,7 @@ class MicroBatcher:
     def _pop(self) -> _Job:
         job = self._jobs.popleft()
         self._queued_scenes -= len(job.scenes)
-        self._queued_slots -= job.slots
+        self._queued_slots -= job.size.slots
         m.QUEUE_DEPTH.dec(len(job.scenes))
         return job
 
@@ -251,14 +252,13 @@ class MicroBatcher:
             await self._wakeup.wait()
         return self._pop()
 
-    def _fits(self, batch: list[_Job], job: _Job) -> bool:
-        return self._limits.fits(sum((j.size for j in batch), job.size))
-
     async def _collect(self) -> list[_Job]:
         batch = [await self._next_job()]
+        size = batch[0].size  # of the batch so far
         until = time.monotonic() + self._limits.max_delay_s
         while True:
-            while self._jobs and self._fits(batch, self._jobs[0]):
+            while self._jobs and self._limits.fits(size + self._jobs[0].size):
+                size = size + self._jobs[0].size
                 batch.append(self._pop())
             if self._jobs or time.monotonic() >= until:  # full (next job does not fit) or waited enough
                 return batch
@@ -276,7 +276,7 @@ class MicroBatcher:
             if job.future.done():  # cancelled RPC (counted by the servicer)
                 continue
             left = math.inf if job.deadline is None else job.deadline - now
-            need = self.cost.seconds(job.slots) if fresh else 0.0
+            need = self.cost.seconds(job.size.slots) if fresh else 0.0
             if left <= 0 or left < need:
                 m.REJECTIONS.labels("deadline").inc()
                 why = "deadline expired while queued" if left <= 0 else (
@@ -295,7 +295,7 @@ class MicroBatcher:
             if not batch:
                 self._slots.release()
                 continue
-            slots = CostModel.slots([s.num_agents for j in batch for s in j.scenes])
+            slots = sum((j.size for j in batch), BatchSize()).slots
             key = id(batch)
             self._running[key] = (time.monotonic(), self.cost.seconds(slots))
             task = asyncio.get_running_loop().create_task(self._execute(batch, slots, key))

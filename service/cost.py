@@ -11,8 +11,6 @@ soon as one of them has run. Before any measurement the model estimates 0 s (adm
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 CLASSES = 16  # size classes 1, 2-3, 4-7, ..., >= 2**15 slots
 
 
@@ -24,11 +22,6 @@ class CostModel:
             raise ValueError(f"decay must be in (0, 1), got {decay}")
         self.decay = decay
         self._per_slot: list[float | None] = [None] * CLASSES
-
-    @staticmethod
-    def slots(agents: Sequence[int]) -> int:
-        """Padded agent slots of one batch whose scenes have these agent counts."""
-        return len(agents) * max(agents) if agents else 0
 
     @staticmethod
     def size_class(slots: int) -> int:
