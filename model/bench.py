@@ -1,9 +1,13 @@
 """`srefiner bench`: in-process refiner latency, eager torch vs onnxruntime, on real scenes.
 
-Per-scene latency (B=1) at 8, 16, 32, 64 agents, and batched throughput (B scenes per run). Scenes are real
+Per-scene latency (B=1) at 8, 10, 16, 32, 64 agents, and batched throughput (B scenes per run). Scenes are real
 INTERACTION windows (model.data); a scene with fewer agents than wanted gets copies of its own agents
 shifted by 200 m (outside every neighbourhood radius), one with more is cut to the nearest agents.
 Input modes come from the shipped baseline ONNX. Both runtimes use one thread.
+
+Ratios measured in the same process, so that they survive machine-to-machine noise: this graph vs an earlier
+one (`--previous`), a batch of 8 real scenes of similar size vs the same scenes one at a time, Predict
+(baseline + refiner) at 10 agents, and the graph's MatMul throughput against `torch.matmul` of the same shapes.
 """
 
 from __future__ import annotations
@@ -17,7 +21,9 @@ from typing import Any
 
 import numpy as np
 
-AGENT_COUNTS = (8, 16, 32, 64)
+AGENT_COUNTS = (8, 10, 16, 32, 64)
+TYPICAL_AGENTS = 10  # the issue's "10-agent scene"
+BATCH_OF = 8
 LANE_COUNTS = (64, 128, 256, 512, 1024)
 SHIFT_M = 200.0
 
@@ -83,18 +89,24 @@ def refiner_feeds(scenes: list[Any], model_dir: str) -> list[dict[str, np.ndarra
     ]
 
 
-def run(args: argparse.Namespace) -> int:
+def session(path: str | Path, profile_prefix: str = "") -> Any:
+    """One-thread onnxruntime CPU session (profiling to `profile_prefix`* when given)."""
     import onnxruntime as ort
 
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = opts.inter_op_num_threads = 1
+    if profile_prefix:
+        opts.enable_profiling = True
+        opts.profile_file_prefix = profile_prefix
+    return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+
+
+def run(args: argparse.Namespace) -> int:
     from service.client_cli import load_scenes
 
     scenes = load_scenes(args.data_root, args.recording, args.scenes, args.cache_dir)
     feeds = refiner_feeds(scenes, args.model_dir)
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = opts.inter_op_num_threads = 1
-    sess = ort.InferenceSession(
-        str(Path(args.model_dir) / "refiner.onnx"), opts, providers=["CPUExecutionProvider"]
-    )
+    sess = session(Path(args.model_dir) / "refiner.onnx")
     names = [i.name for i in sess.get_inputs()]  # the model's own inputs: earlier refiners (no history) too
     module = None
     if args.refiner_ckpt:
@@ -121,6 +133,13 @@ def run(args: argparse.Namespace) -> int:
         f = resize_lanes(resize_agents(feeds[0], 16), n)
         report["per_lane_count"][str(n)] = _timeit(lambda f=f: sess.run(None, {k: f[k] for k in names}), args.iters)
     report["batched"] = _batched(sess, names, feeds, args.batch, args.iters)
+    typical = resize_agents(feeds[0], TYPICAL_AGENTS)
+    if args.previous:
+        report["vs_previous"] = compare_graphs(sess, session(args.previous), typical, args.iters)
+        report["vs_previous"]["previous"] = str(args.previous)
+    report["batch_of_8"] = batch_vs_single(sess, names, feeds, BATCH_OF, args.iters)
+    report["predict"] = predict_latency(session(Path(args.model_dir) / "baseline.onnx"), sess, typical, args.iters)
+    report["matmul"] = matmul_efficiency(Path(args.model_dir) / "refiner.onnx", typical)
     text = json.dumps(report, indent=2)
     if args.report:
         Path(args.report).write_text(text + "\n")
@@ -142,6 +161,120 @@ def _batched(sess: Any, names: list[str], feeds: list[dict[str, np.ndarray]], b:
     return {"scenes_per_run": len(feeds[:b]), **t, "scenes_per_s": len(feeds[:b]) / (t["mean_ms"] / 1e3)}
 
 
+def _feed(sess: Any, f: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return {i.name: f[i.name] for i in sess.get_inputs()}
+
+
+def compare_graphs(current: Any, previous: Any, f: dict[str, np.ndarray], iters: int) -> dict[str, float]:
+    """p50 (ms) of two refiner graphs on the same scene, runs interleaved so that both see the same machine."""
+    a, b = _feed(current, f), _feed(previous, f)
+    ta, tb = [], []
+    for _ in range(3):
+        current.run(None, a), previous.run(None, b)
+    for _ in range(iters):
+        t0 = time.perf_counter()
+        current.run(None, a)
+        t1 = time.perf_counter()
+        previous.run(None, b)
+        ta.append(t1 - t0)
+        tb.append(time.perf_counter() - t1)
+    cur, prev = 1e3 * float(np.median(ta)), 1e3 * float(np.median(tb))
+    return {"agents": int(f["pose"].shape[1]), "current_p50_ms": cur, "previous_p50_ms": prev, "ratio": cur / prev}
+
+
+def _pad_batch(feeds: list[dict[str, np.ndarray]], names: list[str]) -> dict[str, np.ndarray]:
+    a = max(f["pose"].shape[1] for f in feeds)
+    lanes = max(f["lanes"].shape[1] for f in feeds)
+    out = {}
+    for k in names:
+        width = lanes if k.startswith("lane") else a
+        out[k] = np.stack(
+            [np.pad(f[k][0], [(0, width - f[k].shape[1])] + [(0, 0)] * (f[k].ndim - 2)) for f in feeds]
+        )
+    return out
+
+
+def similar_scenes(feeds: list[dict[str, np.ndarray]], n: int) -> list[dict[str, np.ndarray]]:
+    """The n real scenes closest in (agents, lanes), the kind of group the server's batcher forms."""
+    order = sorted(range(len(feeds)), key=lambda i: (feeds[i]["pose"].shape[1], feeds[i]["lanes"].shape[1]))
+    if len(order) <= n:
+        return [feeds[i] for i in order]
+
+    def padding(start: int) -> int:
+        group = [feeds[i] for i in order[start : start + n]]
+        a = max(f["pose"].shape[1] for f in group)
+        lanes = max(f["lanes"].shape[1] for f in group)
+        return sum((a - f["pose"].shape[1]) * 100 + lanes - f["lanes"].shape[1] for f in group)
+
+    best = min(range(len(order) - n + 1), key=padding)
+    return [feeds[i] for i in order[best : best + n]]
+
+
+def batch_vs_single(sess: Any, names: list[str], feeds: list[dict[str, np.ndarray]], n: int, iters: int) -> dict:
+    """Per-scene cost of n similar real scenes in one padded run vs the same scenes run one at a time."""
+    group = similar_scenes(feeds, n)
+    batch = _pad_batch(group, names)
+    single = [{k: f[k] for k in names} for f in group]
+    reps = max(3, iters // 5)
+    tb = _timeit(lambda: sess.run(None, batch), reps)["p50_ms"] / len(group)
+    ts = _timeit(lambda: [sess.run(None, f) for f in single], reps)["p50_ms"] / len(group)
+    return {
+        "scenes": len(group),
+        "agents": [int(f["pose"].shape[1]) for f in group],
+        "lanes": [int(f["lanes"].shape[1]) for f in group],
+        "batched_ms_per_scene": tb,
+        "single_ms_per_scene": ts,
+        "ratio": tb / ts,
+    }
+
+
+def predict_latency(baseline: Any, refiner: Any, f: dict[str, np.ndarray], iters: int) -> dict[str, float]:
+    """Predict's model time on one scene: the baseline's modes, then the refiner on them."""
+    bfeed = _feed(baseline, f)
+
+    def predict() -> None:
+        modes = baseline.run(None, bfeed)[0]
+        refiner.run(None, _feed(refiner, {**f, "modes": modes}))
+
+    t = _timeit(predict, iters)
+    return {"agents": int(f["pose"].shape[1]), **t}
+
+
+def matmul_efficiency(path: Path, f: dict[str, np.ndarray]) -> dict[str, Any]:
+    """GFLOP/s of the graph's MatMul kernels (onnxruntime profiler) vs `torch.matmul` of the same shapes, 1 thread."""
+    import os
+    import tempfile
+
+    try:
+        import torch
+    except ImportError:
+        return {"skipped": "torch is not installed (the peak is a torch.matmul of the same shapes)"}
+    with tempfile.TemporaryDirectory() as tmp:
+        sess = session(path, profile_prefix=os.path.join(tmp, "prof"))
+        feed = _feed(sess, f)
+        for _ in range(3):
+            sess.run(None, feed)
+        events = json.loads(Path(sess.end_profiling()).read_text())
+    kernels = [e for e in events if e.get("cat") == "Node" and e["args"].get("op_name") == "MatMul"]
+    kernels = kernels[-len(kernels) // 3 :]  # the last of the three runs
+    shapes, flops, us = [], 0.0, 0.0
+    for e in kernels:
+        ins = [next(iter(d.values())) for d in e["args"]["input_type_shape"]]
+        out = next(iter(e["args"]["output_type_shape"][0].values()))
+        a = ins[0]
+        b = ins[1] if len(ins) > 1 else [a[-1], out[-1]]  # a weight (initializer) is not listed
+        shapes.append((a, b))
+        flops += 2.0 * float(np.prod(out)) * a[-1]
+        us += e["dur"]
+    torch.set_num_threads(1)
+    mats = [(torch.randn(*a), torch.randn(*b)) for a, b in shapes]
+    t = _timeit(lambda: [torch.matmul(x, y) for x, y in mats], 20)["p50_ms"]
+    peak = flops / (t * 1e-3) / 1e9
+    onnx = flops / (us * 1e-6) / 1e9 if us else float("nan")
+    return {"matmuls": len(shapes), "mflop": flops / 1e6, "onnxruntime_gflops": onnx, "torch_gflops": peak,
+            "fraction_of_torch": onnx / peak}
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("bench", help="in-process refiner latency: eager torch vs onnxruntime")
     p.add_argument("--model-dir", default="artifacts", help="refiner.onnx and baseline.onnx (input modes)")
@@ -153,5 +286,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--scenes", type=int, default=32)
     p.add_argument("--batch", type=int, default=32, help="scenes per batched run")
     p.add_argument("--iters", type=int, default=100)
+    p.add_argument("--previous", help="an earlier refiner.onnx to time against this one in the same run (e.g. "
+                                      "artifacts/bench/refiner_before_lean.onnx, the graph before the lean rewrite)")
     p.add_argument("--report", help="write the JSON report here")
     p.set_defaults(func=run)

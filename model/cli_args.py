@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 DEFAULT_CACHE = Path(".cache/scenes")
@@ -13,6 +14,20 @@ def add_data_args(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--data-root", type=Path, default=default_data_root(), help="INTERACTION layout root")
     p.add_argument("--cache-dir", type=Path, default=DEFAULT_CACHE, help="scene cache (built when missing)")
+
+
+def parse_settings(items: list[str], flag: str = "--set") -> dict[str, object]:
+    """["context=false", "dim=128"] -> {"context": False, "dim": 128} (values are JSON; bare words are strings)."""
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"{flag} {item!r}: expected KEY=VALUE")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
 
 
 class Subset:

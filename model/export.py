@@ -25,13 +25,14 @@ from typing import Any
 import numpy as np
 
 from model import io_spec
+from model.cli_args import parse_settings
 from model.io_spec import ModelContract
 
 OPSET = 17
 # Semantic version of each shipped model: major = tensor contract (model/io_spec.py), minor = a retrained or
 # re-architected network, patch = the same weights re-exported. The version string adds the training data
 # and the export date as semver build metadata, e.g. "1.0.0+interaction-train.20261216".
-MODEL_SEMVER = {"baseline": "1.0.0", "refiner": "0.1.0"}
+MODEL_SEMVER = {"baseline": "1.0.0", "refiner": "0.1.1"}
 
 
 def sha256_file(path: str | Path) -> str:
@@ -180,12 +181,14 @@ def parity_max_abs_err(
     return max(float(np.max(np.abs(g - r.numpy()))) for g, r in zip(got, ref, strict=True))
 
 
-def _export_one(kind: str, ckpt: Path, contract: ModelContract, out: Path, atol: float) -> None:
+def _export_one(
+    kind: str, ckpt: Path, contract: ModelContract, out: Path, atol: float, overrides: dict | None = None
+) -> None:
     import importlib
 
     builder = importlib.import_module(f"model.{kind}.network").build_from_checkpoint
-    module, meta = builder(ckpt)
-    meta = {**meta, "checkpoint": ckpt.name}
+    module, meta = builder(ckpt, overrides) if overrides else builder(ckpt)
+    meta = {**meta, "checkpoint": ckpt.name, **({"inference_overrides": overrides} if overrides else {})}
     example = example_inputs(contract, scenes=2, agents=8, lanes=16)
     onnx_path = out / f"{kind}.onnx"
     side = export_onnx(module, contract, example, onnx_path, meta)
@@ -204,7 +207,8 @@ def run(args: argparse.Namespace) -> int:
     if args.baseline_ckpt:
         _export_one("baseline", Path(args.baseline_ckpt), io_spec.BASELINE_CONTRACT, out, args.atol)
     if args.refiner_ckpt:
-        _export_one("refiner", Path(args.refiner_ckpt), io_spec.REFINER_CONTRACT, out, args.atol)
+        overrides = parse_settings(args.refiner_override, "--refiner-override")
+        _export_one("refiner", Path(args.refiner_ckpt), io_spec.REFINER_CONTRACT, out, args.atol, overrides)
     return 0
 
 
@@ -214,6 +218,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--baseline-ckpt", help="baseline checkpoint (model.baseline.network.build_from_checkpoint)"
     )
     p.add_argument("--refiner-ckpt", help="refiner checkpoint (model.refiner.network.build_from_checkpoint)")
+    p.add_argument("--refiner-override", action="append", default=[], metavar="KEY=JSON",
+                   help="inference-time change of the refiner (model.refiner.network.INFERENCE_OVERRIDES), e.g. "
+                        "topology=full_static: the topology computed once, measured in README 'Fast refinement'")
     p.add_argument("--out", default="artifacts", help="output directory (default: artifacts/)")
     p.add_argument("--atol", type=float, default=1e-3, help="max allowed onnxruntime-vs-torch abs error (m)")
     p.set_defaults(func=run)

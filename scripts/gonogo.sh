@@ -7,11 +7,15 @@
 #   a: today's network (no context, one shared T-T/T-L stack, 4 heads) on in-sample modes
 #   b: scene-aware network on in-sample modes       c: today's network on out-of-fold modes
 #   d: scene-aware network on out-of-fold modes (`srefiner crossfit` first)
+#   e: scene-aware network that also reads the shipped baseline's per-mode embeddings (the `Predict` variant),
+#      on its in-sample modes (`srefiner predict-cache --embeddings --pred-dir .cache/predictions/baseline_emb`)
+#   f: scene-aware network whose (agent, mode) tokens also attend to the agent's other modes (mode_attention),
+#      on in-sample modes (compare with b)
 # (The shipped recipe, model/configs/refiner.json, trains on all training scenes and mixes the two inputs.)
-# Usage: scripts/gonogo.sh a|b|c|d [CPU]   (each run is resumable: the same command continues it)
+# Usage: scripts/gonogo.sh a|b|c|d|e|f [CPU]   (each run is resumable: the same command continues it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-row=${1:?row a|b|c|d}
+row=${1:?row a|b|c|d|e|f}
 cpu=${2:-0}
 old=(--set context=false --set heads=4 --set shared_iterations=true)
 case $row in
@@ -19,6 +23,8 @@ case $row in
   b) name=b_context_insample; pred=.cache/predictions/baseline; net=() ;;
   c) name=c_today_oof;        pred=.cache/predictions/oof;      net=("${old[@]}") ;;
   d) name=d_context_oof;      pred=.cache/predictions/oof;      net=() ;;
+  e) name=e_embed_insample;   pred=.cache/predictions/baseline_emb; net=(--set mode_embed_dim=128) ;;
+  f) name=f_modeattn_insample; pred=.cache/predictions/baseline; net=(--set mode_attention=true) ;;
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \

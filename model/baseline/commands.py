@@ -30,6 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--checkpoint", type=Path, default=Path("artifacts/baseline.pt"))
     q.add_argument("--pred-dir", type=Path, default=Path(".cache/predictions/baseline"))
     q.add_argument("--threads", type=int, default=2)
+    q.add_argument("--embeddings", action="store_true",
+                   help="also store each (agent, mode)'s decoder embedding (float16; the embedding-aware refiner)")
     q.set_defaults(func=predict_cache_main)
 
 

@@ -166,6 +166,13 @@ class BaselineForecaster(nn.Module):
         return pair, valid, lane_feat, lane_pose
 
     def forward(self, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask):
+        modes, logits, _ = self.forward_with_embeddings(hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr,
+                                                        lane_mask)
+        return modes, logits
+
+    def forward_with_embeddings(self, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask):
+        """`forward` plus each (agent, mode)'s decoder feature, (B, A, K, D): the per-mode embedding that the
+        embedding-aware refiner of `Predict` reads (as the official SRefiner reads its forecaster's)."""
         B, A = agent_mask.shape
         K = io_spec.NUM_MODES
         x = self.hist(hist_xy, hist_mask, pose).unsqueeze(1)  # (B, 1, A, D)
@@ -188,7 +195,7 @@ class BaselineForecaster(nn.Module):
         modes = to_scene(local.permute(0, 2, 1, 3, 4), pose.view(B, A, 1, 1, 3))
         m = agent_mask.to(x.dtype).view(B, 1, A, 1)
         pooled = (x * m).sum(2) / m.sum(2).clamp(min=1.0)
-        return modes, self.score(pooled).squeeze(-1)
+        return modes, self.score(pooled).squeeze(-1), x.transpose(1, 2)
 
 
 TRAINING_STATE = ("state_dict", "optimizer", "scheduler", "rng")

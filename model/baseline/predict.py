@@ -26,7 +26,8 @@ def cache_predictions(args: argparse.Namespace) -> None:
 def predict_recordings(
     checkpoint: Path, recordings: list[str], args: argparse.Namespace, pred_dir: Path
 ) -> dict[str, float]:
-    """Write `pred_dir/<recording>.npz` with the K joint modes of `checkpoint` for every scene of `recordings`.
+    """Write `pred_dir/<recording>.npz` with the K joint modes of `checkpoint` for every scene of `recordings`
+    (and its per-mode embeddings with `args.embeddings`).
 
     Returns the minJoint* metrics of those modes over all the scenes.
     """
@@ -38,12 +39,14 @@ def predict_recordings(
     for rec in tqdm(recordings, desc="predict-cache", unit="rec"):
         ds = SceneDataset(args.cache_dir, [rec], data_root=args.data_root)
         out: list[np.ndarray] = []
+        embeds: list[np.ndarray] = []
         windows = [ds.scene_id(j)[1] for j in range(len(ds))]
         for i in range(0, len(ds), 64):
             scenes = [ds[j] for j in range(i, min(i + 64, len(ds)))]
             batch = collate(scenes)
-            modes, _ = run_model(model, batch)
+            modes, _, emb = run_model(model, batch, with_embeddings=True)
             score_batch(acc, modes.numpy(), batch)
             out.extend(modes[b, : s.num_agents].numpy() for b, s in enumerate(scenes))
-        save_predictions(pred_dir, rec, out, windows)
+            embeds.extend(emb[b, : s.num_agents].numpy() for b, s in enumerate(scenes))
+        save_predictions(pred_dir, rec, out, windows, embeds if getattr(args, "embeddings", False) else None)
     return acc.result()

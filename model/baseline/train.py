@@ -76,9 +76,11 @@ def trainable_parameters(model: BaselineForecaster, prefix: str) -> list[torch.n
     return chosen
 
 
-def run_model(model: BaselineForecaster, batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor]:
+def run_model(model: BaselineForecaster, batch: SceneBatch, with_embeddings: bool = False):  # noqa: ANN201
+    """(modes, logits), or (modes, logits, per-mode embeddings (B, A, K, D)) with `with_embeddings`."""
     t = to_torch(batch)
-    return model(*(t[name] for name in BASELINE_INPUTS))
+    feeds = [t[name] for name in BASELINE_INPUTS]
+    return model.forward_with_embeddings(*feeds) if with_embeddings else model(*feeds)
 
 
 @torch.no_grad()

@@ -38,18 +38,24 @@ class NeighbourAttention(nn.Module):
         self.ffn = nn.Sequential(
             nn.Linear(dim, ffn_mult * dim), nn.ReLU(), nn.Dropout(dropout), nn.Linear(ffn_mult * dim, dim)
         )
+        # (D, H): 1 where channel d belongs to head h (contiguous blocks of D / H channels); a constant of the
+        # exported graph, not part of the state dict
+        channel = torch.arange(dim) // (dim // heads)
+        self.register_buffer("heads_of", (channel.unsqueeze(-1) == torch.arange(heads)).float(), persistent=False)
 
     def forward(self, x: Tensor, kv: Tensor, mask: Tensor) -> Tensor:
-        """x (..., D) queries; kv (..., M, D) per-query keys/values; mask (..., M) bool -> (..., D)."""
-        q = self._split(self.q(self.norm_q(x)))  # (..., H, Dh)
+        """x (..., D) queries; kv (..., M, D) per-query keys/values; mask (..., M) bool -> (..., D).
+
+        Heads without reshapes: a constant (D, H) head-membership matrix sums each head's channels of q * k
+        and spreads each head's weight back over its channels (two small MatMuls instead of dynamic-shape
+        splits, which cost a handful of kernels each in onnxruntime)."""
+        q = self.q(self.norm_q(x))  # (..., D)
         kv_n = self.norm_kv(kv)
-        k = self._split(self.k(kv_n))  # (..., M, H, Dh)
-        v = self._split(self.v(kv_n))
-        logits = (q.unsqueeze(-3) * k).sum(-1) / float(q.shape[-1]) ** 0.5  # (..., M, H)
+        k, v = self.k(kv_n), self.v(kv_n)  # (..., M, D)
+        heads = self.heads_of  # (D, H)
+        scale = float(heads.shape[0] // self.heads) ** -0.5
+        logits = torch.matmul(q.unsqueeze(-2) * k, heads * scale)  # (..., M, H)
         w = self.attn_drop(masked_softmax(logits, mask.unsqueeze(-1), dim=-2))
-        msg = (w.unsqueeze(-1) * v).sum(-3).flatten(-2)  # (..., D)
+        msg = (torch.matmul(w, heads.transpose(0, 1)) * v).sum(-2)  # (..., D)
         x = x + self.drop(self.out(msg))
         return x + self.drop(self.ffn(self.norm_ffn(x)))
-
-    def _split(self, t: Tensor) -> Tensor:
-        return t.unflatten(-1, (self.heads, -1))

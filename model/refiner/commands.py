@@ -7,6 +7,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+from model.cli_args import parse_settings
 from model.refiner.config import TOPOLOGIES, load_config
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "refiner.json"
@@ -42,20 +43,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     a.set_defaults(func=ablations_cli)
 
 
-def _settings(items: list[str]) -> dict[str, object]:
-    """["context=false", "dim=128"] -> {"context": False, "dim": 128} (values are JSON; bare words are strings)."""
-    out: dict[str, object] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
-
-
 def _overrides(args: argparse.Namespace) -> dict[str, object]:
     keys = (
         "epochs",
@@ -68,7 +55,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, object]:
         "fallback_modes",
         "num_threads",
     )
-    return {**_settings(args.settings), **{k: getattr(args, k) for k in keys if getattr(args, k) is not None}}
+    return {**parse_settings(args.settings), **{k: getattr(args, k) for k in keys if getattr(args, k) is not None}}
 
 
 def train_cli(args: argparse.Namespace) -> int:

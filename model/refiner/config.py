@@ -42,6 +42,13 @@ class RefinerConfig:
     context_lanes: int = io_spec.CONTEXT_LANE_TOPK
     context_lane_radius: float = io_spec.CONTEXT_LANE_RADIUS
     detach_topology: bool = True  # topology features from stop_grad(Y_{l-1}) (as the official code)
+    # > 0: F0 also reads the forecaster's own per-(agent, mode) embedding of this width (the `Predict` variant,
+    # tied to the network that produced it: the shipped baseline's decoder features); 0 = forecaster-agnostic.
+    mode_embed_dim: int = 0
+    # Each (agent, mode) token also attends to the same agent's K modes (keys: their tokens + the end-point
+    # offset between the two modes, agent frame) before the lanes: lets one world borrow another's trajectory
+    # of an agent (joint modes are scored as whole worlds). Off = the paper's refiner (modes never interact).
+    mode_attention: bool = False
     modes: int = io_spec.NUM_MODES
     fut_steps: int = io_spec.FUT_STEPS
     lane_points: int = io_spec.LANE_POINTS
@@ -114,6 +121,12 @@ class TrainConfig:
             raise ValueError(f"physics_prob must be in [0, 1], got {self.physics_prob}")
         if not 0.0 <= self.history_dropout <= 1.0:
             raise ValueError(f"history_dropout must be in [0, 1], got {self.history_dropout}")
+        if self.model.mode_embed_dim > 0 and (self.mix_prob > 0 or self.physics_prob > 0 or self.augment_prob > 0
+                                         or self.val_physics):
+            raise ValueError(
+                "mode_embed_dim > 0 reads the embeddings of pred_dir's forecaster: mix_prob, physics_prob, "
+                "augment_prob and val_physics must be off (other modes have no matching embeddings)"
+            )
 
 
 def _build(cls: type, values: dict[str, Any]) -> Any:

@@ -39,16 +39,13 @@ class SceneContext(nn.Module):
         hist_mask: Tensor,
         pose: Tensor,
         agent_mask: Tensor,
-        lanes: Tensor,
-        lane_attr: Tensor,
-        lane_mask: Tensor,
+        lanes: topo.Lanes,
     ) -> Tensor:
         """Context features.
 
         Args:
             hist_xy (B, A, H, 2), hist_mask (B, A, H), pose (B, A, 3), agent_mask (B, A): scene frame.
-            lanes (B, L, P, 2), lane_attr (B, L, C), lane_mask (B, L): scene frame, L >= lane_topk
-                (the caller pads with masked lanes).
+            lanes: `topology.lane_table` with at least lane_topk lanes (the caller pads with masked lanes).
 
         Returns:
             (B, A, D); padded agents get finite values that nothing reads.
@@ -60,11 +57,10 @@ class SceneContext(nn.Module):
         edge = self.pose_edge(torch.cat([rel, dist.unsqueeze(-1)], -1))
         near = agent_mask[:, :, None] & agent_mask[:, None, :] & (dist <= self.agent_radius)
         x = self.agents(x, x.unsqueeze(1) + edge, near)  # keys: h_j + phi(pose of j in frame i)
-        idx = topo.preselect_lanes(origin[:, :, None, None], lanes, lane_mask, self.lane_topk, 1)  # (B, A, 1, M)
-        sel = topo.gather_lanes(lanes, idx)[:, :, 0]  # (B, A, M, P, 2)
-        local = rotate_inv(sel - origin[:, :, None, None], rot[:, :, None, None])
+        idx = topo.preselect_lanes(origin[:, :, None, None], lanes.points, lanes.mask, self.lane_topk, 1)
+        sel = topo.select_lanes(lanes, idx)  # (B, A, 1, M, ...)
+        local = rotate_inv(sel.points[:, :, 0] - origin[:, :, None, None], rot[:, :, None, None])
         lane_dist = safe_norm(local).amin(-1)  # (B, A, M) nearest lane point, metres
-        valid = topo.gather_lanes(lane_mask, idx)[:, :, 0] & (lane_dist <= self.lane_radius)
-        attr = topo.gather_lanes(lane_attr, idx)[:, :, 0]
-        kv = self.lane_enc(torch.cat([local.flatten(-2), attr], -1))
+        valid = sel.valid[:, :, 0] & (lane_dist <= self.lane_radius)
+        kv = self.lane_enc(torch.cat([local.flatten(-2), sel.attr[:, :, 0]], -1))
         return self.lanes(x, kv, valid & agent_mask[..., None])

@@ -6,6 +6,8 @@ Format (`<pred_dir>/<LOCATION>/<vehicle_tracks_NNN>.npz`, i.e. the recording nam
              (scene by scene, agents in `Scene.track_ids` order).
     offsets: (S + 1,) int64, agents of scene s are modes[offsets[s]:offsets[s + 1]]; S = scenes (windows).
     windows: (S,) int64, the `Scene.window` index of each scene (checked on load).
+    embeds:  optional (N, K, E) float16, the forecaster's per-(agent, mode) embedding (only our own baseline's,
+             `predict-cache --embeddings`; read by the embedding-aware `Predict` refiner).
 Any forecaster can feed the refiner by writing these files with `save_predictions`.
 """
 
@@ -25,13 +27,18 @@ def prediction_file(pred_dir: str | Path, recording: str) -> Path:
 
 
 def save_predictions(
-    pred_dir: str | Path, recording: str, modes: Sequence[np.ndarray], windows: Sequence[int]
+    pred_dir: str | Path,
+    recording: str,
+    modes: Sequence[np.ndarray],
+    windows: Sequence[int],
+    embeds: Sequence[np.ndarray] | None = None,
 ) -> Path:
     """Write one recording's predictions.
 
     Args:
         modes: per scene s, (A_s, K, T, 2) float32 scene frame, in the scene cache's agent order.
         windows: per scene, its `Scene.window` index.
+        embeds: optional, per scene s, (A_s, K, E) per-mode embeddings (stored as float16).
     """
     if len(modes) != len(windows):
         raise ValueError(f"{len(modes)} scenes of modes but {len(windows)} windows")
@@ -40,11 +47,17 @@ def save_predictions(
     path.parent.mkdir(parents=True, exist_ok=True)
     stacked = np.concatenate(modes).astype(np.float32) if modes else np.zeros((0, 0, 0, 2), np.float32)
     tmp = path.with_suffix(".tmp.npz")
+    extra = {}
+    if embeds is not None:
+        if [int(e.shape[0]) for e in embeds] != counts:
+            raise ValueError("embeds must have one row per agent of each scene, like modes")
+        extra["embeds"] = np.concatenate(embeds).astype(np.float16)
     np.savez(
         tmp,
         modes=stacked,
         offsets=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
         windows=np.asarray(windows, dtype=np.int64),
+        **extra,
     )
     tmp.replace(path)
     return path
@@ -63,7 +76,7 @@ class Predictions:
                     continue
                 raise FileNotFoundError(f"no baseline predictions for {r}: {path}")
             with np.load(path) as z:
-                self._recs[r] = {k: z[k] for k in ("modes", "offsets", "windows")}
+                self._recs[r] = {k: z[k] for k in ("modes", "offsets", "windows", "embeds") if k in z.files}
             for s, w in enumerate(self._recs[r]["windows"]):
                 self._row[(r, int(w))] = s
 
@@ -79,6 +92,17 @@ class Predictions:
     def batch(self, scene_ids: Sequence[tuple[str, int]], num_agents: int) -> np.ndarray:
         """(B, num_agents, K, T, 2) zero-padded modes of the scenes of one collated batch."""
         return pad_stack([self.scene(r, w) for r, w in scene_ids], num_agents)
+
+    def embeds(self, scene_ids: Sequence[tuple[str, int]], num_agents: int) -> np.ndarray:
+        """(B, num_agents, K, E) float32 zero-padded per-mode embeddings (files written with `embeds`)."""
+        rows = []
+        for r, w in scene_ids:
+            a = self._recs[r]
+            if "embeds" not in a:
+                raise ValueError(f"predictions of {r} have no embeddings (run predict-cache --embeddings)")
+            s = self._row[(r, w)]
+            rows.append(a["embeds"][int(a["offsets"][s]) : int(a["offsets"][s + 1])].astype(np.float32))
+        return pad_stack(rows, num_agents)
 
 
 def load_predictions(pred_dir: str | Path, recording: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -26,7 +26,7 @@ from torch import Tensor, nn
 
 from model.nn.attention import NeighbourAttention
 from model.nn.embedding import MLP, FourierEmbedding
-from model.nn.geometry import rotate, rotate_inv, rotation
+from model.nn.geometry import rotate, rotate_inv, rotation, safe_norm
 from model.refiner import topology as topo
 from model.refiner.config import RefinerConfig, refiner_config_from_dict
 from model.refiner.context import SceneContext
@@ -40,6 +40,8 @@ class _Stage(nn.Module):
         n = cfg.layers_per_iter
         self.tt = nn.ModuleList(NeighbourAttention(cfg.dim, cfg.heads, cfg.dropout) for _ in range(n))
         self.tl = nn.ModuleList(NeighbourAttention(cfg.dim, cfg.heads, cfg.dropout) for _ in range(n))
+        m = n if cfg.mode_attention else 0
+        self.tm = nn.ModuleList(NeighbourAttention(cfg.dim, cfg.heads, cfg.dropout) for _ in range(m))
 
 
 class SRefiner(nn.Module):
@@ -60,6 +62,7 @@ class SRefiner(nn.Module):
             else None
         )
         self.fuse = MLP((2 * d, 2 * d, d)) if cfg.context else None
+        self.embed_in = MLP((cfg.mode_embed_dim, 2 * d, d)) if cfg.mode_embed_dim > 0 else None
         tt_in = (
             topo.TT_FEATURES
             if cfg.topology in ("softbraid_tt", "full_static", "full")
@@ -69,6 +72,7 @@ class SRefiner(nn.Module):
         self.lane_enc = MLP((cfg.lane_points * 2 + cfg.lane_attr_dim, d, d))
         self.tl_lambda = MLP((topo.TL_FEATURES, d, d)) if self._tl_soft else None
         self.tl_phi = MLP((d, d, d, d))
+        self.mode_edge = MLP((3, d, d)) if cfg.mode_attention else None
         n_stages = 1 if cfg.shared_iterations else cfg.iters
         self.stages = nn.ModuleList(_Stage(cfg) for _ in range(n_stages))
         self.iter_embed = nn.Parameter(torch.zeros(cfg.iters, d))
@@ -95,68 +99,67 @@ class SRefiner(nn.Module):
         lanes: Tensor,
         lane_attr: Tensor,
         lane_mask: Tensor,
+        mode_embed: Tensor | None = None,
+        final_only: bool = False,
     ) -> Tensor:
-        """Refine; returns (I, B, A, K, T, 2) scene-frame trajectories Y_1..Y_I."""
+        """Refine; returns (I, B, A, K, T, 2) scene-frame trajectories Y_1..Y_I ((1, ...) Y_I with `final_only`,
+        which skips the earlier iterations' scene-frame outputs: nothing in an exported graph reads them).
+
+        mode_embed: (B, A, K, E) the forecaster's per-mode embeddings, required iff `cfg.mode_embed_dim` > 0.
+        """
         cfg = self.cfg
         origin, rot = pose[..., :2], rotation(pose[..., 2])
-        lanes, lane_attr, lane_mask = self._pad_lanes(lanes, lane_attr, lane_mask)
+        pad = max(cfg.lane_topk, cfg.context_lanes if cfg.context else 0)
+        table = topo.lane_table(lanes, lane_attr, lane_mask, pad)
         rot_y = rot[:, :, None, None]  # (B, A, 1, 1, 2, 2)
-        y = rotate_inv(modes - origin[:, :, None, None], rot_y)  # local frame
-        feat = self.traj_enc(self.pe(y.flatten(-2)))  # (B, A, K, D)
+        y = rotate_inv(modes - origin[:, :, None, None], rot_y).flatten(-2)  # local frame, (B, A, K, T * 2)
+        feat = self.traj_enc(self.pe(y))  # (B, A, K, D)
         if self.context is not None and self.fuse is not None:
-            ctx = self.context(hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask)
+            ctx = self.context(hist_xy, hist_mask, pose, agent_mask, table)
             feat = self.fuse(torch.cat([feat, ctx.unsqueeze(2).expand_as(feat)], -1))
+        if self.embed_in is not None:
+            if mode_embed is None:
+                raise ValueError("this refiner reads the forecaster's mode embeddings: pass mode_embed")
+            feat = feat + self.embed_in(mode_embed)
         pose_edge = topo.relative_pose(origin, rot) if not self._tt_soft else None
         keys: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
         outs = []
-        for it in range(cfg.iters):
-            y_scene = rotate(y, rot_y) + origin[:, :, None, None]
-            if keys is None or cfg.topology != "full_static":
-                src = y_scene.detach() if cfg.detach_topology else y_scene
-                keys = self._topology(src, origin, rot, lanes, lane_attr, lane_mask, agent_mask, pose_edge)
-            stage = self.stages[0 if cfg.shared_iterations else it]
-            feat = self._attend(stage, feat, *keys)
-            y = y + self.head(feat + self.iter_embed[it]).unflatten(-1, (cfg.fut_steps, 2))
-            outs.append(rotate(y, rot_y) + origin[:, :, None, None])
-        return torch.stack(outs)
+        def scene_frame(y_local: Tensor) -> Tensor:
+            return rotate(y_local.unflatten(-1, (cfg.fut_steps, 2)), rot_y) + origin[:, :, None, None]
 
-    def _pad_lanes(
-        self, lanes: Tensor, lane_attr: Tensor, lane_mask: Tensor
-    ) -> tuple[Tensor, Tensor, Tensor]:
-        """Append max(top-k) masked dummy lanes so every top-k is defined for any L >= 0 (static k in ONNX)."""
-        k = max(self.cfg.lane_topk, self.cfg.context_lanes if self.cfg.context else 0)
-        pad = lambda x: torch.cat([x, torch.zeros_like(x[:, :1]).expand(-1, k, *x.shape[2:])], 1)  # noqa: E731
-        return (
-            pad(lanes),
-            pad(lane_attr),
-            torch.cat([lane_mask, torch.zeros_like(lane_mask[:, :1]).expand(-1, k)], 1),
-        )
+        for it in range(cfg.iters):
+            if keys is None or cfg.topology != "full_static":
+                y_scene = modes if it == 0 else scene_frame(y)
+                src = y_scene.detach() if cfg.detach_topology else y_scene
+                keys = self._topology(src, origin, rot, table, agent_mask, pose_edge)
+            stage = self.stages[0 if cfg.shared_iterations else it]
+            feat = self._attend(stage, feat, *keys, self._mode_keys(y))
+            y = y + self.head(feat + self.iter_embed[it])  # local-frame deltas, (B, A, K, T * 2)
+            if not final_only or it == cfg.iters - 1:
+                outs.append(scene_frame(y))
+        return torch.stack(outs)
 
     def _topology(
         self,
         y_scene: Tensor,
         origin: Tensor,
         rot: Tensor,
-        lanes: Tensor,
-        lane_attr: Tensor,
-        lane_mask: Tensor,
+        lanes: topo.Lanes,
         agent_mask: Tensor,
         pose_edge: Tensor | None,
     ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Keys and masks: tt_edge (B, K, A, A, D), tt_mask (B, K, A, A), tl_kv (B, A, K, M, D), tl_mask."""
         cfg = self.cfg
         with torch.set_grad_enabled(torch.is_grad_enabled() and not cfg.detach_topology):
-            tt, tt_mask, tl, attr = self._geometry(y_scene, origin, rot, lanes, lane_attr, lane_mask, agent_mask)
+            tt, tt_mask, tl = self._geometry(y_scene, origin, rot, lanes, agent_mask)
         if pose_edge is None:
             tt_edge = self.tt_phi(tt.feat)
         else:
             tt_edge = self.tt_phi(pose_edge).unsqueeze(1)  # (B, 1, A, A, D), same for every mode
-        lane = self.lane_enc(torch.cat([tl.lanes_local.flatten(-2), attr], -1))  # L_k^(i), (B, A, K, M, D)
+        lane = self.lane_enc(torch.cat([tl.lanes_local.flatten(-2), tl.attr], -1))  # L_k^(i), (B, A, K, M, D)
         if self.tl_lambda is not None:
             lane = lane + self.tl_lambda(tl.feat)
-        tl_mask = (
-            topo.gather_lanes(lane_mask, tl.idx) & (tl.dist <= cfg.tl_radius) & agent_mask[:, :, None, None]
-        )
+        tl_mask = tl.valid & (tl.dist <= cfg.tl_radius) & agent_mask[:, :, None, None]
         return tt_edge, tt_mask, self.tl_phi(lane), tl_mask
 
     def _geometry(
@@ -164,33 +167,48 @@ class SRefiner(nn.Module):
         y_scene: Tensor,
         origin: Tensor,
         rot: Tensor,
-        lanes: Tensor,
-        lane_attr: Tensor,
-        lane_mask: Tensor,
+        lanes: topo.Lanes,
         agent_mask: Tensor,
-    ) -> tuple[topo.TrajTrajTopology, Tensor, topo.TrajLaneTopology, Tensor]:
-        """Parameter-free topology: T-T features and mask, T-L features of the gathered lanes, their attributes."""
+    ) -> tuple[topo.TrajTrajTopology, Tensor, topo.TrajLaneTopology]:
+        """Parameter-free topology: T-T features and mask, T-L features of the gathered lanes."""
         cfg = self.cfg
-        tt = topo.traj_traj(y_scene, origin, rot, cfg.dt)
+        kin = topo.kinematics(y_scene, origin, cfg.dt)  # shared by T-T and T-L
+        tt = topo.traj_traj(kin, rot)
         valid = agent_mask[:, None, :, None] & agent_mask[:, None, None, :]  # (B, 1, A, A)
         if cfg.topology == "braid":
             tt_mask = valid & topo.braid_mask(y_scene, cfg.braid_eps)
         else:
             tt_mask = valid & (tt.dist <= cfg.tt_radius)
-        tl = topo.traj_lane(
-            y_scene, origin, rot, lanes, lane_mask, cfg.lane_topk, cfg.preselect_stride, cfg.dt
-        )
-        return tt, tt_mask, tl, topo.gather_lanes(lane_attr, tl.idx)
+        tl = topo.traj_lane(kin, origin, rot, lanes, cfg.lane_topk, cfg.preselect_stride)
+        return tt, tt_mask, tl
+
+    def _mode_keys(self, y: Tensor) -> Tensor | None:
+        """(B, A, K, K, D) edge of mode k' seen from mode k of the same agent (end-point offset, agent frame)."""
+        if self.mode_edge is None:
+            return None
+        end = y[..., -2:]  # (B, A, K, 2) local frame
+        diff = end.unsqueeze(2) - end.unsqueeze(3)  # (B, A, k, k', 2)
+        return self.mode_edge(torch.cat([diff, safe_norm(diff).unsqueeze(-1)], -1))
 
     @staticmethod
     def _attend(
-        stage: _Stage, feat: Tensor, tt_edge: Tensor, tt_mask: Tensor, tl_kv: Tensor, tl_mask: Tensor
+        stage: _Stage,
+        feat: Tensor,
+        tt_edge: Tensor,
+        tt_mask: Tensor,
+        tl_kv: Tensor,
+        tl_mask: Tensor,
+        mode_edge: Tensor | None = None,
     ) -> Tensor:
-        """feat (B, A, K, D) -> (B, A, K, D): per layer, T-T attention within each mode, then T-L attention."""
-        for tt, tl in zip(stage.tt, stage.tl, strict=True):
+        """feat (B, A, K, D) -> (B, A, K, D): per layer, T-T attention within each mode, [attention over the
+        agent's own modes,] then T-L attention."""
+        for i, (tt, tl) in enumerate(zip(stage.tt, stage.tl, strict=True)):
             f = feat.transpose(1, 2)  # (B, K, A, D)
-            f = tt(f, f.unsqueeze(2) + tt_edge, tt_mask)  # keys F_j + phi(sigma(i <- j))
-            feat = tl(f.transpose(1, 2), tl_kv, tl_mask)
+            f = tt(f, f.unsqueeze(2) + tt_edge, tt_mask).transpose(1, 2)  # keys F_j + phi(sigma(i <- j))
+            if mode_edge is not None:
+                every = torch.ones_like(mode_edge[..., 0], dtype=torch.bool)
+                f = stage.tm[i](f, f.unsqueeze(2) + mode_edge, every)  # keys F_k' + phi(Y_k' - Y_k)
+            feat = tl(f, tl_kv, tl_mask)
         return feat
 
 
@@ -211,15 +229,29 @@ class ExportWrapper(nn.Module):
         lanes: Tensor,
         lane_attr: Tensor,
         lane_mask: Tensor,
+        mode_embed: Tensor | None = None,
     ) -> Tensor:
-        return self.model(modes, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask)[-1]
+        args = (modes, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask, mode_embed)
+        return self.model(*args, final_only=True)[0]
 
 
-def build_from_checkpoint(path: str | Path) -> tuple[ExportWrapper, dict[str, Any]]:
-    """best.pt / last.pt of `model.refiner.train` -> (eval-mode ExportWrapper, sidecar metadata)."""
+INFERENCE_OVERRIDES = ("topology", "preselect_stride", "lane_topk")  # keys that leave the weights' shapes as they are
+
+
+def build_from_checkpoint(
+    path: str | Path, overrides: dict[str, Any] | None = None
+) -> tuple[ExportWrapper, dict[str, Any]]:
+    """best.pt / last.pt of `model.refiner.train` -> (eval-mode ExportWrapper, sidecar metadata).
+
+    overrides: inference-time changes of the trained configuration (`INFERENCE_OVERRIDES`, e.g. the topology
+    computed once instead of per iteration), to measure what a cheaper algorithm costs in accuracy.
+    """
     state = torch.load(path, map_location="cpu", weights_only=False)
     values = state["config"].get("model", state["config"])  # best.pt: RefinerConfig; last.pt: TrainConfig
-    cfg = refiner_config_from_dict(values)
+    bad = set(overrides or {}) - set(INFERENCE_OVERRIDES)
+    if bad:
+        raise ValueError(f"only {INFERENCE_OVERRIDES} can be overridden at inference, not {sorted(bad)}")
+    cfg = refiner_config_from_dict({**values, **(overrides or {})})
     model = SRefiner(cfg)
     model.load_state_dict(state["model"])
     meta = {

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model.cli_args import add_data_args
+from model.cli_args import add_data_args, parse_settings
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,6 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="input modes: cached baseline predictions or the physics reference")
     p.add_argument("--no-history", action="store_true",
                    help="the refiner sees only each agent's present pose (a Refine request without history_xy)")
+    p.add_argument("--override", action="append", default=[], metavar="KEY=JSON",
+                   help="inference-time change of every run's network, e.g. topology=full_static "
+                        "(model.refiner.network.INFERENCE_OVERRIDES)")
     p.add_argument("--max-val-scenes", type=int, default=0, help="0 = every validation scene")
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--threads", type=int, default=2)
@@ -86,7 +89,8 @@ def main(args: argparse.Namespace) -> int:
     recs = val_recordings(args.data_root)
     ds = SceneDataset(args.cache_dir, recs, data_root=args.data_root)
     preds = Predictions(args.pred_dir, recs) if args.forecaster == "baseline" else None
-    models = {str(r): build_from_checkpoint(Path(r) / f"{args.checkpoint}.pt")[0] for r in args.runs}
+    overrides = parse_settings(args.override, "--override")
+    models = {str(r): build_from_checkpoint(Path(r) / f"{args.checkpoint}.pt", overrides)[0] for r in args.runs}
     scenes = subset_indices(len(ds), args.max_val_scenes, 0)
     inputs, refined = Scores(), {k: Scores() for k in models}
     for i in tqdm(range(0, len(scenes), args.batch_size), desc="refiner-report", unit="batch"):
@@ -99,9 +103,15 @@ def main(args: argparse.Namespace) -> int:
         inputs.update(modes, batch)
         seen = hide_history(batch, batch.agent_mask) if args.no_history else batch
         feeds = {**{k: torch.from_numpy(v) for k, v in seen.as_dict().items()}, "modes": torch.from_numpy(modes)}
+        ids = [ds.scene_id(int(j)) for j in idx]
         with torch.no_grad():
             for name, model in models.items():
-                refined[name].update(model(*(feeds[n] for n in REFINER_INPUTS)).numpy(), batch)
+                extra = {}
+                if model.model.cfg.mode_embed_dim > 0:
+                    if preds is None:
+                        raise SystemExit(f"{name} reads the baseline's mode embeddings: use --forecaster baseline")
+                    extra["mode_embed"] = torch.from_numpy(preds.embeds(ids, batch.pose.shape[1]))
+                refined[name].update(model(*(feeds[n] for n in REFINER_INPUTS), **extra).numpy(), batch)
     base = inputs.result()
     rows = {"input": base}
     for name, s in refined.items():
@@ -109,7 +119,7 @@ def main(args: argparse.Namespace) -> int:
         r["fde_change"] = r["minJointFDE"] / base["minJointFDE"] - 1.0
         rows[name] = r
     report = {"forecaster": args.forecaster, "refiner_history": "none" if args.no_history else "full",
-              "checkpoint": args.checkpoint,
+              "checkpoint": args.checkpoint, "overrides": overrides,
               "val_recordings": recs, "seconds": round(time.time() - start, 1),
               "rows": rows}
     args.out.parent.mkdir(parents=True, exist_ok=True)

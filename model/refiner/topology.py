@@ -35,53 +35,68 @@ class TrajLaneTopology(NamedTuple):
     """Per trajectory, the M gathered lanes.
 
     idx (B, A, K, M) int64 lane indices; feat (B, A, K, M, TL_FEATURES) lambda(i <- k) in frame i;
-    dist (B, A, K, M) d_ik metres; lanes_local (B, A, K, M, P, 2) lane points in frame i.
+    dist (B, A, K, M) d_ik metres; lanes_local (B, A, K, M, P, 2) lane points in frame i;
+    attr (B, A, K, M, C) lane attributes; valid (B, A, K, M) real (not padded) lanes.
     """
 
     idx: Tensor
     feat: Tensor
     dist: Tensor
     lanes_local: Tensor
+    attr: Tensor
+    valid: Tensor
 
 
-def _onehot(idx: Tensor, n: int) -> Tensor:
-    """(...,) int64 -> (..., n) float one-hot (exports as Equal + Cast)."""
-    return (torch.arange(n, device=idx.device) == idx.unsqueeze(-1)).float()
+def _onehot(idx: Tensor, n: int, like: Tensor) -> Tensor:
+    """(...,) int64 -> (..., n) one-hot of `like`'s dtype (exports as Equal + Cast)."""
+    return (torch.arange(n, device=idx.device) == idx.unsqueeze(-1)).to(like.dtype)
 
 
-def traj_traj(traj: Tensor, origin: Tensor, rot: Tensor, dt: float) -> TrajTrajTopology:
+def kinematics(traj: Tensor, origin: Tensor, dt: float) -> Tensor:
+    """Positions, velocities and accelerations side by side, computed once per iteration for T-T and T-L.
+
+    Args:
+        traj: (B, A, K, T, 2) scene frame; origin: (B, A, 2) present positions; dt: step, seconds.
+
+    Returns:
+        (B, A, K, T, 6) scene frame: [x, y, v_x, v_y, a_x, a_y] (`model.nn.geometry.velocity_acceleration`).
+    """
+    v, a = velocity_acceleration(traj, origin.unsqueeze(2), dt)
+    return torch.cat([traj, v, a], -1)
+
+
+def _at_step(onehot: Tensor, x: Tensor) -> Tensor:
+    """Select one step by a one-hot (..., N, T) from x (..., T, C) -> (..., N, C); a MatMul, exact (one 1)."""
+    return torch.matmul(onehot, x)
+
+
+def traj_traj(kin: Tensor, rot: Tensor) -> TrajTrajTopology:
     """Soft-braid topology between trajectories of the same mode.
 
     Args:
-        traj: (B, A, K, T, 2) scene frame.
-        origin: (B, A, 2) present positions; rot: (B, A, 2, 2) R(theta_i).
-        dt: step, seconds.
+        kin: (B, A, K, T, 6) scene-frame positions, velocities, accelerations (`kinematics`).
+        rot: (B, A, 2, 2) R(theta_i).
 
     Returns:
         sigma(i <- j) = [v_i, v_j, a_i, a_j at t_ij, d_ij, cos/sin theta_ij], all in frame i, where
-        t_ij = argmin_t ||y_i(t) - y_j(t)|| (first index on ties).
+        t_ij = argmin_t ||y_i(t) - y_j(t)|| (first index on ties). The distances are symmetric, so t_ij = t_ji
+        and every quantity of j at t_ij is the transpose of the same quantity of i: one (i, j, T) distance
+        tensor per component, one step selection, no (i, j, T, 2) gathers.
     """
-    v, a = velocity_acceleration(traj, origin.unsqueeze(2), dt)
-    g, v, a = (x.transpose(1, 2) for x in (traj, v, a))  # (B, K, A, T, 2)
-    diff = g.unsqueeze(2) - g.unsqueeze(3)  # (B, K, i, j, T, 2): y_j(t) - y_i(t)
-    dist_t = safe_norm(diff)  # (B, K, A, A, T)
-    t_ij = torch.argmin(dist_t, -1, keepdim=True)  # (B, K, A, A, 1), first index on ties
-    d = torch.gather(dist_t, -1, t_ij).squeeze(-1)
-    idx2 = t_ij.unsqueeze(-1).expand(*t_ij.shape, 2)  # (B, K, A, A, 1, 2)
-    delta = torch.gather(diff, -2, idx2).squeeze(-2)  # P_ji - P_ij, scene frame
-    n = g.shape[2]
-
-    def gather_i(x: Tensor) -> Tensor:  # x (B, K, A, T, 2) at t_ij of agent i -> (B, K, A, A, 2)
-        return torch.gather(x.unsqueeze(3).expand(-1, -1, -1, n, -1, -1), -2, idx2).squeeze(-2)
-
-    def gather_j(x: Tensor) -> Tensor:  # ... of agent j
-        return torch.gather(x.unsqueeze(2).expand(-1, -1, n, -1, -1, -1), -2, idx2).squeeze(-2)
-
-    rot_i = rot[:, None, :, None]  # (B, 1, i, 1, 2, 2)
-    parts = [gather_i(v), gather_j(v), gather_i(a), gather_j(a)]
-    parts = [rotate_inv(p, rot_i) for p in parts]
-    theta = soft_direction(rotate_inv(delta, rot_i), DIRECTION_SCALE)
-    return TrajTrajTopology(torch.cat([*parts, d.unsqueeze(-1), theta], -1), d)
+    k = kin.transpose(1, 2)  # (B, K, A, T, 6)
+    gx, gy = k[..., 0], k[..., 1]  # (B, K, A, T)
+    dx = gx.unsqueeze(2) - gx.unsqueeze(3)  # (B, K, i, j, T): x_j(t) - x_i(t)
+    dy = gy.unsqueeze(2) - gy.unsqueeze(3)
+    dist_t = torch.sqrt(torch.clamp_min(dx * dx + dy * dy, 1e-12))  # safe_norm, per component
+    d = dist_t.amin(-1)  # (B, K, A, A)
+    onehot = _onehot(torch.argmin(dist_t, -1), dist_t.shape[-1], dist_t)  # (B, K, i, j, T), first index on ties
+    at_i = _at_step(onehot, k).unflatten(-1, (3, 2))  # (B, K, i, j, 3, 2): i's position, v, a at t_ij
+    at_j = at_i.transpose(2, 3)  # agent j's, at t_ji = t_ij
+    motion = torch.stack([at_i[..., 1:, :], at_j[..., 1:, :]], -2).flatten(-3, -2)  # v_i, v_j, a_i, a_j
+    delta = (at_j[..., :1, :] - at_i[..., :1, :])  # P_ji - P_ij, scene frame, (B, K, i, j, 1, 2)
+    local = rotate_inv(torch.cat([motion, delta], -2), rot[:, None, :, None, None])  # one rotation, frame i
+    theta = soft_direction(local[..., 4, :], DIRECTION_SCALE)
+    return TrajTrajTopology(torch.cat([local[..., :4, :].flatten(-2), d.unsqueeze(-1), theta], -1), d)
 
 
 def braid_mask(traj: Tensor, eps: float) -> Tensor:
@@ -133,22 +148,54 @@ def preselect_lanes(traj: Tensor, lanes: Tensor, lane_mask: Tensor, k: int, stri
     d2 = d2.unflatten(2, (-1, p.shape[2])).amin(-1)  # (B, A*K*Ts, L); -1 keeps A, L dynamic in ONNX
     d2 = d2.unflatten(1, (-1, traj.shape[2], t_idx.shape[0])).amin(3)  # (B, A, K, L)
     d2 = d2.masked_fill(~lane_mask[:, None, None, :], 1e12)
-    # Successive lanes share end points, so exact ties are common: break them by lane index, the same way
-    # for any padding (top-k alone resolves ties differently for different L).
-    rank = torch.ones_like(lane_mask, dtype=d2.dtype).cumsum(-1)  # (B, L): 1..L, traced with dynamic L
-    d2 = d2 + 1e-6 * rank[:, None, None, :]
-    return torch.topk(d2, k, dim=-1, largest=False, sorted=True).indices
+    # Successive lanes share end points, so exact ties are common: a stable sort breaks them by lane index, the
+    # same way for any padding and in onnxruntime (its TopK puts the lower index first), where adding a small
+    # multiple of the index does not survive float32 rounding beyond a few metres.
+    if torch.onnx.is_in_onnx_export():  # ONNX TopK: "the element with the lower index will appear first"
+        return torch.topk(d2, k, dim=-1, largest=False, sorted=True).indices
+    return torch.sort(d2, dim=-1, stable=True).indices[..., :k]  # torch.topk does not promise an order on ties
 
 
-def gather_lanes(lanes: Tensor, idx: Tensor) -> Tensor:
-    """lanes (B, L, ...) and idx (B, A, K, M) -> (B, A, K, M, ...)."""
+class Lanes(NamedTuple):
+    """A scene's lanes plus `pad` masked dummy lanes (so that every top-k is defined for any L >= 0):
+    points (B, L + pad, P, 2) scene frame, mask (B, L + pad) bool, and per lane [points, attributes, mask] packed
+    (B, L + pad, 2P + C + 1), so that one gather fetches everything about a selection of lanes."""
+
+    points: Tensor
+    mask: Tensor
+    packed: Tensor
+
+
+class LaneSelection(NamedTuple):
+    """Gathered lanes: points (..., M, P, 2) scene frame, attr (..., M, C), valid (..., M) bool."""
+
+    points: Tensor
+    attr: Tensor
+    valid: Tensor
+
+
+def lane_table(points: Tensor, attr: Tensor, mask: Tensor, pad: int) -> Lanes:
+    """points (B, L, P, 2), attr (B, L, C), mask (B, L) -> `Lanes` with `pad` dummy lanes appended."""
+
+    def padded(x: Tensor) -> Tensor:
+        return torch.cat([x, torch.zeros_like(x[:, :1]).expand(-1, pad, *x.shape[2:])], 1)
+
+    points, attr, mask = padded(points), padded(attr), padded(mask)
+    return Lanes(points, mask, torch.cat([points.flatten(2), attr, mask.unsqueeze(-1).to(attr.dtype)], -1))
+
+
+def gather_lanes(table: Tensor, idx: Tensor) -> Tensor:
+    """table (B, L, F) and idx (B, A, K, M) -> (B, A, K, M, F)."""
     flat = idx.flatten(1)  # (B, A*K*M)
-    if lanes.dim() == 2:
-        return torch.gather(lanes, 1, flat).unflatten(1, (-1, *idx.shape[2:]))
-    tail = lanes.shape[2:]
-    src = lanes.flatten(2)
-    out = torch.gather(src, 1, flat.unsqueeze(-1).expand(-1, -1, src.shape[-1]))
-    return out.unflatten(1, (-1, *idx.shape[2:])).unflatten(-1, tail)
+    out = torch.gather(table, 1, flat.unsqueeze(-1).expand(-1, -1, table.shape[-1]))
+    return out.unflatten(1, (-1, *idx.shape[2:]))  # -1 keeps A dynamic in ONNX
+
+
+def select_lanes(lanes: Lanes, idx: Tensor) -> LaneSelection:
+    """The lanes of `idx` (B, A, K, M) with one gather: points (B, A, K, M, P, 2), attr, valid."""
+    g = gather_lanes(lanes.packed, idx)
+    n = lanes.points.shape[-2] * 2
+    return LaneSelection(g[..., :n].unflatten(-1, lanes.points.shape[-2:]), g[..., n:-1], g[..., -1] > 0.5)
 
 
 def point_to_polyline(points: Tensor, lines: Tensor) -> tuple[Tensor, Tensor]:
@@ -168,46 +215,39 @@ def point_to_polyline(points: Tensor, lines: Tensor) -> tuple[Tensor, Tensor]:
     return safe_norm(points.unsqueeze(-2) - closest), closest
 
 
-def traj_lane(
-    traj: Tensor,
-    origin: Tensor,
-    rot: Tensor,
-    lanes: Tensor,
-    lane_mask: Tensor,
-    k: int,
-    stride: int,
-    dt: float,
-) -> TrajLaneTopology:
+def traj_lane(kin: Tensor, origin: Tensor, rot: Tensor, lanes: Lanes, k: int, stride: int) -> TrajLaneTopology:
     """Soft-braid topology between each trajectory and its k pre-selected lanes.
 
     Args:
-        traj: (B, A, K, T, 2) scene frame; origin (B, A, 2); rot (B, A, 2, 2);
-        lanes: (B, L, P, 2) scene frame; lane_mask: (B, L).
+        kin: (B, A, K, T, 6) scene-frame positions, velocities, accelerations (`kinematics`);
+        origin (B, A, 2); rot (B, A, 2, 2); lanes: the scene's `lane_table`.
 
     Returns:
         lambda(i <- k) = [v_i, a_i at t_ik, d_ik, cos/sin theta_ik] in frame i, where t_ik is the step
         whose waypoint C_ik is closest to lane k and theta_ik the direction from C_ik to the lane.
     """
-    idx = preselect_lanes(traj, lanes, lane_mask, k, stride)
-    sel = gather_lanes(lanes, idx)  # (B, A, K, M, P, 2)
+    traj = kin[..., :2]
+    idx = preselect_lanes(traj, lanes.points, lanes.mask, k, stride)
+    chosen = select_lanes(lanes, idx)
+    sel = chosen.points  # (B, A, K, M, P, 2)
     steps, points = traj.shape[-2], sel.shape[-2]
-    # t_ik from waypoint-to-lane-point distances (no (T, segment) expansion), then the exact
-    # point-to-polyline distance for that waypoint only.
-    dx = traj[..., 0][:, :, :, None, :, None] - sel[..., 0].unsqueeze(-2)  # (B, A, K, M, T, P), exact
-    dy = traj[..., 1][:, :, :, None, :, None] - sel[..., 1].unsqueeze(-2)
-    d2 = dx * dx + dy * dy
-    t_star = torch.div(torch.argmin(d2.flatten(-2), -1), points, rounding_mode="floor")  # (B, A, K, M)
-    onehot_t = _onehot(t_star, steps)  # (B, A, K, M, T)
-    way_pt = torch.einsum("bakmt,baktc->bakmc", onehot_t, traj)
+    # t_ik from waypoint-to-lane-point distances laid out (T, M * P) (contiguous inner span), min over P, then
+    # the first T reaching it (= the flat (T, P) argmin's step); then the exact point-to-polyline distance for
+    # that waypoint only.
+    sx, sy = sel[..., 0].flatten(-2).unsqueeze(-2), sel[..., 1].flatten(-2).unsqueeze(-2)  # (B, A, K, 1, M*P)
+    dx = traj[..., 0].unsqueeze(-1) - sx  # (B, A, K, T, M*P), exact
+    dy = traj[..., 1].unsqueeze(-1) - sy
+    d2 = (dx * dx + dy * dy).unflatten(-1, (k, points)).amin(-1)  # (B, A, K, T, M)
+    onehot_t = _onehot(torch.argmin(d2, -2), steps, d2)  # (B, A, K, M, T)
+    at = _at_step(onehot_t, kin).unflatten(-1, (3, 2))  # (B, A, K, M, 3, 2): C_ik, v_i, a_i at t_ik
+    way_pt = at[..., 0, :]
     dist, closest = point_to_polyline(way_pt.unsqueeze(-2), sel)  # (B, A, K, M, 1, S)
-    onehot_s = _onehot(torch.argmin(dist[..., 0, :], -1), dist.shape[-1])  # first segment wins ties
+    onehot_s = _onehot(torch.argmin(dist[..., 0, :], -1), dist.shape[-1], dist)  # first segment wins ties
     d = (dist[..., 0, :] * onehot_s).sum(-1)
     lane_pt = (closest[..., 0, :, :] * onehot_s.unsqueeze(-1)).sum(-2)  # (B, A, K, M, 2)
-    v, a = velocity_acceleration(traj, origin[:, :, None], dt)  # (B, A, K, T, 2)
-    v_t = torch.einsum("bakmt,baktc->bakmc", onehot_t, v)
-    a_t = torch.einsum("bakmt,baktc->bakmc", onehot_t, a)
-    rot_i = rot[:, :, None, None]  # (B, A, 1, 1, 2, 2)
-    theta = soft_direction(rotate_inv(lane_pt - way_pt, rot_i), DIRECTION_SCALE)
-    feat = torch.cat([rotate_inv(v_t, rot_i), rotate_inv(a_t, rot_i), d.unsqueeze(-1), theta], -1)
-    local = rotate_inv(sel - origin[:, :, None, None, None], rot_i.unsqueeze(-3))
-    return TrajLaneTopology(idx, feat, d, local)
+    rot_i = rot[:, :, None, None, None]  # (B, A, 1, 1, 1, 2, 2)
+    local = rotate_inv(torch.cat([at[..., 1:, :], (lane_pt - way_pt).unsqueeze(-2)], -2), rot_i)  # one rotation
+    theta = soft_direction(local[..., 2, :], DIRECTION_SCALE)
+    feat = torch.cat([local[..., :2, :].flatten(-2), d.unsqueeze(-1), theta], -1)
+    lanes_local = rotate_inv(sel - origin[:, :, None, None, None], rot_i)
+    return TrajLaneTopology(idx, feat, d, lanes_local, chosen.attr, chosen.valid)

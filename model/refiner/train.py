@@ -115,10 +115,21 @@ def shard_batches(
     return batches[d.rank :: d.world][:per_rank]
 
 
-def to_device(batch: SceneBatch, modes: np.ndarray, device: torch.device) -> dict[str, torch.Tensor]:
+def to_device(
+    batch: SceneBatch, modes: np.ndarray, device: torch.device, embeds: np.ndarray | None = None
+) -> dict[str, torch.Tensor]:
     arrays = {**batch.as_dict(), "modes": modes}
     keys = (*INPUTS, "fut_xy", "fut_mask", "scored")
-    return {k: torch.from_numpy(np.ascontiguousarray(arrays[k])).to(device) for k in keys}
+    out = {k: torch.from_numpy(np.ascontiguousarray(arrays[k])).to(device) for k in keys}
+    if embeds is not None:
+        out["mode_embed"] = torch.from_numpy(embeds).to(device)
+    return out
+
+
+def run_net(net: nn.Module, x: dict[str, torch.Tensor]) -> torch.Tensor:
+    """The refiner on a `to_device` dict (mode embeddings passed where present)."""
+    extra = {"mode_embed": x["mode_embed"]} if "mode_embed" in x else {}
+    return net(*(x[k] for k in INPUTS), **extra)
 
 
 def make_optimizer(model: nn.Module, cfg: TrainConfig, total_steps: int) -> tuple[Any, Any]:
@@ -210,14 +221,17 @@ class Trainer:
     # --- loop ----------------------------------------------------------------------------------------
     def batches(
         self, ds: SceneDataset, idx: list[np.ndarray], augment: bool = False
-    ) -> Iterator[tuple[SceneBatch, np.ndarray]]:
+    ) -> Iterator[tuple[SceneBatch, np.ndarray, np.ndarray | None]]:
+        """(batch, modes, per-mode embeddings or None) per index array."""
+        embed = self.cfg.model.mode_embed_dim > 0
         for b in idx:
             ids = [ds.scene_id(int(i)) for i in b]
             batch = collate([ds[int(i)] for i in b])
             if augment and self.cfg.history_dropout > 0:
                 hide = self.modes.rng.random(batch.agent_mask.shape) < self.cfg.history_dropout
                 batch = hide_history(batch, hide)
-            yield batch, self.modes(batch, ids, augment)
+            emb = self.modes.preds.embeds(ids, batch.pose.shape[1]) if embed else None
+            yield batch, self.modes(batch, ids, augment), emb
 
     def train_epoch(self) -> dict[str, float]:
         cfg = self.cfg
@@ -227,9 +241,9 @@ class Trainer:
         idx = idx[self.batch_in_epoch :]
         bar = tqdm(total=len(idx), desc=f"epoch {self.epoch}", disable=not self.d.main, leave=False)
         t0, scenes, total = time.perf_counter(), 0, 0.0
-        for batch, modes in self.batches(self.train_ds, idx, augment=True):
-            x = to_device(batch, modes, self.d.device)
-            out = self.model(*(x[k] for k in INPUTS))
+        for batch, modes, emb in self.batches(self.train_ds, idx, augment=True):
+            x = to_device(batch, modes, self.d.device, emb)
+            out = run_net(self.model, x)
             loss = refinement_loss(
                 out,
                 x["fut_xy"],
@@ -279,11 +293,11 @@ class Trainer:
         idx = shard_batches(scenes, None, self.cfg.batch_size, 0, Dist())
         sources = {"": None, "physics_": predict_physics} if self.cfg.val_physics else {"": None}
         acc = {p: (metrics.Accumulator(), metrics.Accumulator()) for p in sources}
-        for batch, cached in self.batches(self.val_ds, idx):
+        for batch, cached, emb in self.batches(self.val_ds, idx):
             for prefix, forecaster in sources.items():
                 modes = cached if forecaster is None else forecaster(batch.hist_xy, batch.hist_mask, batch.pose)
-                x = to_device(batch, modes, self.d.device)
-                pred = self.net(*(x[k] for k in INPUTS))[-1].cpu().numpy()
+                x = to_device(batch, modes, self.d.device, emb)
+                pred = run_net(self.net, x)[-1].cpu().numpy()
                 metrics.score_batch(acc[prefix][0], pred, batch)  # padded agents are never scored
                 metrics.score_batch(acc[prefix][1], modes, batch)
         out: dict[str, float] = {}

@@ -47,7 +47,7 @@ def test_rotation_translation_equivariance(real_scenes):
     np.testing.assert_allclose(logit_out.numpy(), logit_ref.numpy(), atol=1e-4)
 
 
-def test_padding_does_not_change_real_agents(real_scenes):
+def test_padding_does_not_change_real_agents_nor_their_mode_embeddings(real_scenes):
     torch.manual_seed(0)
     model = BaselineForecaster(SMALL).eval()
     scene = real_scenes[0]
@@ -55,9 +55,15 @@ def test_padding_does_not_change_real_agents(real_scenes):
     padded = collate([scene], min_agents=scene.num_agents + 7, min_lanes=scene.num_lanes + 9)
     with torch.no_grad():
         a, la = run_model(model, tight)
-        b, lb = run_model(model, padded)
+        b, lb, emb_pad = run_model(model, padded, with_embeddings=True)
+        a_e, la_e, emb = run_model(model, tight, with_embeddings=True)
     np.testing.assert_allclose(b.numpy()[0, : scene.num_agents], a.numpy()[0], atol=1e-4)
     np.testing.assert_allclose(lb.numpy(), la.numpy(), atol=1e-4)
+    torch.testing.assert_close(a_e, a, rtol=0, atol=0)  # the same modes and scores with the embeddings
+    torch.testing.assert_close(la_e, la, rtol=0, atol=0)
+    assert emb.shape == (1, scene.num_agents, io_spec.NUM_MODES, SMALL.width)
+    assert (emb[0, :, 0] - emb[0, :, 1]).abs().amax() > 1e-3  # one embedding per mode, not per agent
+    np.testing.assert_allclose(emb_pad.numpy()[0, : scene.num_agents], emb.numpy()[0], atol=1e-4)
 
 
 def test_joint_selection_uses_whole_world():
@@ -141,3 +147,4 @@ def test_final_reg_weight_adds_the_last_step_huber_of_the_winner():
     _, weighted = joint_wta_loss(modes, logits, gt, mask, final_weight=1.0, final_reg_weight=2.0)
     assert plain["reg"] == pytest.approx(path, rel=1e-6)
     assert weighted["reg"] == pytest.approx(path + 2.0 * 2.5, rel=1e-6)
+

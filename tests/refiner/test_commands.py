@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from model.refiner.commands import DEFAULT_CONFIG, _settings
+from model.cli_args import parse_settings as _settings
+from model.refiner.commands import DEFAULT_CONFIG
 from model.refiner.config import load_config
 
 

@@ -100,3 +100,20 @@ def test_predictions_round_trip(tmp_path):
     assert not batch[1, 3:].any()
     with pytest.raises(FileNotFoundError):
         Predictions(tmp_path, ["LOC/vehicle_tracks_001"])
+
+
+def test_predictions_round_trip_per_mode_embeddings(tmp_path):
+    rng = np.random.default_rng(1)
+    scenes = [rng.standard_normal((n, 6, 30, 2)).astype(np.float32) for n in (2, 4)]
+    embeds = [rng.standard_normal((n, 6, 8)).astype(np.float32) for n in (2, 4)]
+    save_predictions(tmp_path, "LOC/vehicle_tracks_000", scenes, windows=[1, 2], embeds=embeds)
+    save_predictions(tmp_path, "LOC/vehicle_tracks_001", scenes, windows=[1, 2])
+    preds = Predictions(tmp_path, ["LOC/vehicle_tracks_000", "LOC/vehicle_tracks_001"])
+    got = preds.embeds([("LOC/vehicle_tracks_000", 2), ("LOC/vehicle_tracks_000", 1)], num_agents=5)
+    assert got.shape == (2, 5, 6, 8) and got.dtype == np.float32
+    np.testing.assert_allclose(got[0, :4], embeds[1], atol=2e-3)  # stored as float16
+    assert not got[1, 2:].any()
+    with pytest.raises(ValueError, match="no embeddings"):
+        preds.embeds([("LOC/vehicle_tracks_001", 1)], num_agents=2)
+    with pytest.raises(ValueError, match="one row per agent"):
+        save_predictions(tmp_path, "LOC/vehicle_tracks_002", scenes, windows=[1, 2], embeds=embeds[::-1])

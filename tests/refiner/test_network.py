@@ -145,3 +145,36 @@ def test_context_free_refiner_ignores_history(real_inputs):
 def test_layers_per_iteration_must_be_positive():
     with pytest.raises(ValueError, match="layers_per_iter"):
         RefinerConfig(layers_per_iter=0)
+
+
+def test_embedding_aware_refiner_reads_the_mode_embeddings(real_inputs):
+    model = _model(context=True, mode_embed_dim=16)
+    x = real_inputs
+    b, a, k = x["modes"].shape[:3]
+    emb = torch.randn(b, a, k, 16, generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        one, two = model(*model_args(x), mode_embed=emb)[-1], model(*model_args(x), mode_embed=2 * emb)[-1]
+    m = x["agent_mask"]
+    assert torch.isfinite(one).all() and (one[m] - two[m]).abs().amax() > 1e-4
+    with pytest.raises(ValueError, match="mode_embed"):
+        model(*model_args(x))
+
+
+def test_embedding_aware_training_refuses_modes_without_embeddings():
+    from model.refiner.config import TrainConfig
+
+    with pytest.raises(ValueError, match="mode_embed_dim"):
+        TrainConfig(model=RefinerConfig(mode_embed_dim=128), mix_pred_dir="x", mix_prob=0.5)
+
+
+@pytest.mark.parametrize("mode_attention", [False, True])
+def test_modes_interact_only_with_mode_attention(real_inputs, mode_attention):
+    model = _model(context=True, mode_attention=mode_attention)
+    x = real_inputs
+    moved = dict(x, modes=x["modes"].clone())
+    moved["modes"][:, :, 1] += 3.0  # move mode 1 of every agent
+    with torch.no_grad():
+        a, b = model(*model_args(x))[-1], model(*model_args(moved))[-1]
+    m = x["agent_mask"]
+    change = (a[m][:, 0] - b[m][:, 0]).abs().amax().item()  # mode 0 of every real agent
+    assert (change > 1e-4) if mode_attention else (change == 0.0)

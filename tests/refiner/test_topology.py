@@ -24,6 +24,13 @@ def _line(start: tuple[float, float], step: tuple[float, float]) -> torch.Tensor
     return torch.tensor(start) + t * torch.tensor(step)
 
 
+def _table(lanes: torch.Tensor, mask: torch.Tensor) -> topo.Lanes:
+    """Lanes (1, L, P, 2) with attributes 0 .. L-1 in the first column and 3 padded dummy lanes."""
+    attr = torch.zeros(*lanes.shape[:2], 6)
+    attr[..., 0] = torch.arange(lanes.shape[1], dtype=torch.float32)
+    return topo.lane_table(lanes, attr, mask, 3)
+
+
 def _crossing():
     """Agent 0 drives east from (0, 0) at 10 m/s; agent 1 north along x = 10, 2 steps behind a collision."""
     traj = torch.stack([_line((0.0, 0.0), (1.0, 0.0)), _line((10.0, -12.0), (0.0, 1.0))])  # (A, T, 2)
@@ -45,7 +52,7 @@ def test_velocity_acceleration_prepends_present():
 
 def test_crossing_trajectories_soft_intersection():
     traj, origin, rot = _crossing()
-    tt = topo.traj_traj(traj, origin, rot, DT)
+    tt = topo.traj_traj(topo.kinematics(traj, origin, DT), rot)
     # d^2(t) = (t - 9)^2 + (t - 11)^2 is smallest at t = 10: P_01 = (11, 0), P_10 = (10, -1).
     assert tt.dist[0, 0, 0, 1].item() == pytest.approx(math.sqrt(2.0), abs=1e-5)
     assert tt.dist[0, 0, 1, 0].item() == pytest.approx(math.sqrt(2.0), abs=1e-5)
@@ -64,13 +71,12 @@ def test_stopped_vehicle_has_zero_motion_features():
     traj = torch.stack([parked, _line((0.0, 0.0), (1.0, 0.0))])[None, :, None]
     origin = torch.tensor([[[3.0, 3.0], [0.0, 0.0]]])
     rot = rotation(torch.tensor([[0.7, 0.0]]))
-    feat = topo.traj_traj(traj, origin, rot, DT).feat[0, 0, 0, 1]
+    feat = topo.traj_traj(topo.kinematics(traj, origin, DT), rot).feat[0, 0, 0, 1]
     torch.testing.assert_close(feat[[0, 1, 4, 5]], torch.zeros(4))  # v_0, a_0 of the parked car
     assert feat[2:4].norm().item() == pytest.approx(10.0, abs=1e-4)  # the other car's speed
     lanes = torch.tensor([[[[x, 3.0] for x in range(-4, 16, 2)]]], dtype=torch.float32)  # (1, 1, P, 2)
-    tl = topo.traj_lane(
-        traj[:, :1], origin[:, :1], rot[:, :1], lanes, torch.ones(1, 1, dtype=torch.bool), 1, 5, DT
-    )
+    kin = topo.kinematics(traj[:, :1], origin[:, :1], DT)
+    tl = topo.traj_lane(kin, origin[:, :1], rot[:, :1], _table(lanes, torch.ones(1, 1, dtype=torch.bool)), 1, 5)
     torch.testing.assert_close(tl.feat[0, 0, 0, 0, :4], torch.zeros(4))
 
 
@@ -80,8 +86,10 @@ def test_parallel_lanes_distance_direction_and_nearest():
     lane_at = lambda y: torch.stack([xs, torch.full_like(xs, y)], -1)  # noqa: E731
     lanes = torch.stack([lane_at(30.0), lane_at(-5.0), lane_at(0.5), lane_at(2.0)])[None]  # (1, L=4, P, 2)
     mask = torch.tensor([[True, True, False, True]])  # the closest lane (y = 0.5) is padding
-    tl = topo.traj_lane(traj, torch.zeros(1, 1, 2), rotation(torch.zeros(1, 1)), lanes, mask, 3, 5, DT)
+    kin = topo.kinematics(traj, torch.zeros(1, 1, 2), DT)
+    tl = topo.traj_lane(kin, torch.zeros(1, 1, 2), rotation(torch.zeros(1, 1)), _table(lanes, mask), 3, 5)
     assert tl.idx[0, 0, 0].tolist() == [3, 1, 0]  # nearest real lanes first: y = 2, y = -5, y = 30
+    assert tl.attr[0, 0, 0, :, 0].tolist() == [3.0, 1.0, 0.0] and tl.valid[0, 0, 0].all()  # one gather, same lanes
     torch.testing.assert_close(tl.dist[0, 0, 0], torch.tensor([2.0, 5.0, 30.0]), atol=1e-4, rtol=0)
     torch.testing.assert_close(
         tl.feat[0, 0, 0, 0], torch.tensor([10.0, 0, 0, 0, 2.0, 0, _soft(2.0)]), atol=1e-4, rtol=0
@@ -96,7 +104,8 @@ def test_lane_crossing_time_in_agent_frame():
     ys = torch.linspace(-10.0, 10.0, 10)
     lane = torch.stack([ys, torch.full_like(ys, 15.3)], -1)[None, None]  # horizontal lane at y = 15.3
     rot = rotation(torch.full((1, 1), math.pi / 2))
-    tl = topo.traj_lane(traj, torch.zeros(1, 1, 2), rot, lane, torch.ones(1, 1, dtype=torch.bool), 1, 5, DT)
+    kin = topo.kinematics(traj, torch.zeros(1, 1, 2), DT)
+    tl = topo.traj_lane(kin, torch.zeros(1, 1, 2), rot, _table(lane, torch.ones(1, 1, dtype=torch.bool)), 1, 5)
     assert tl.dist[0, 0, 0, 0].item() == pytest.approx(0.3, abs=1e-4)  # waypoint 14 is (0, 15)
     # in the agent's frame: speed 10 m/s along +x, lane straight ahead (+x)
     torch.testing.assert_close(
@@ -111,3 +120,16 @@ def test_braid_mask():
     assert m.tolist() == [[True, True, False], [True, True, False], [False, False, True]]
     side_by_side = torch.cat([traj[:, :1], traj[:, :1] + torch.tensor([0.0, 1.5])], 1)
     assert topo.braid_mask(side_by_side, eps=2.0)[0, 0, 0, 1].item()
+
+
+def test_equal_lane_distances_keep_the_lower_index_first_at_any_distance():
+    """Successive lanes share end points, so exact ties are common; far from the agent, adding a multiple of the
+    index no longer survives float32 rounding, so the order must come from the sort itself (as in ONNX TopK)."""
+    xs = torch.linspace(0.0, 9.0, 10)
+    for far in (1.0, 300.0):
+        lane = torch.stack([xs, torch.full_like(xs, far)], -1)
+        lanes = torch.stack([lane, lane.flip(0), lane, lane + 50.0])[None]  # lanes 0, 1, 2 tie exactly
+        traj = _line((0.0, 0.0), (0.0, 0.0))[None, None, None]
+        mask = torch.ones(1, 4, dtype=torch.bool)
+        idx = topo.preselect_lanes(traj, lanes, mask, 3, 5)
+        assert idx[0, 0, 0].tolist() == [0, 1, 2]
