@@ -33,7 +33,7 @@ lint: install
 	$(BIN)/ruff check model service tests scripts
 
 serve: install
-	$(BIN)/srefiner serve --host 127.0.0.1 --port 50051 --metrics-port 9464 --inference-workers 2
+	$(BIN)/srefiner serve --host 127.0.0.1 --port 50051 --metrics-port 9464
 
 clean-cache:
 	rm -rf .cache

@@ -134,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         report["per_lane_count"][str(n)] = _timeit(lambda f=f: sess.run(None, {k: f[k] for k in names}), args.iters)
     report["batched"] = _batched(sess, names, feeds, args.batch, args.iters)
     typical = resize_agents(feeds[0], TYPICAL_AGENTS)
-    if args.previous:
+    if args.previous and Path(args.previous).is_file():
         report["vs_previous"] = compare_graphs(sess, session(args.previous), typical, args.iters)
         report["vs_previous"]["previous"] = str(args.previous)
     report["batch_of_8"] = batch_vs_single(sess, names, feeds, BATCH_OF, args.iters)
@@ -286,7 +286,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--scenes", type=int, default=32)
     p.add_argument("--batch", type=int, default=32, help="scenes per batched run")
     p.add_argument("--iters", type=int, default=100)
-    p.add_argument("--previous", help="an earlier refiner.onnx to time against this one in the same run (e.g. "
-                                      "artifacts/bench/refiner_before_lean.onnx, the graph before the lean rewrite)")
+    p.add_argument("--previous", default="artifacts/bench/refiner_before_lean.onnx",
+                   help="an earlier refiner.onnx timed against this one in the same run (default: the shipped "
+                        "refiner's graph before the lean rewrite; skipped when the file is missing)")
     p.add_argument("--report", help="write the JSON report here")
     p.set_defaults(func=run)

@@ -19,7 +19,7 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model-dir", help="dir with baseline/refiner .onnx + .json (default <repo>/artifacts)")
     p.add_argument("--intra-op-threads", type=int, help="onnxruntime intra-op threads (default 1)")
     p.add_argument("--inter-op-threads", type=int, help="onnxruntime inter-op threads (default 1)")
-    p.add_argument("--inference-workers", type=int, help="batches run at once (default 1)")
+    p.add_argument("--inference-workers", type=int, help="batches run at once (default 2, one per core here)")
     p.add_argument("--max-batch-scenes", type=int, help="scene cap per batch (default 32)")
     p.add_argument("--max-batch-agents", type=int, help="agent cap per batch; larger requests are split (default 256)")
     p.add_argument(

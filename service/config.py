@@ -48,7 +48,7 @@ class ServiceConfig:
     model_dir: Path = REPO_ROOT / "artifacts"
     intra_op_threads: int = 1
     inter_op_threads: int = 1
-    inference_workers: int = 1
+    inference_workers: int = 2  # fastest measured on the 2-core reference machine (README "Latency")
     max_batch_scenes: int = 32
     max_batch_agents: int = 256
     max_batch_padding: float = 0.1

@@ -28,20 +28,24 @@ def heading_of(vec: Tensor) -> Tensor:
     return torch.atan2(vec[..., 1], x)
 
 
-def rotate(vec: Tensor, rot: Tensor) -> Tensor:
-    """Apply R to vectors: vec (..., 2), rot (..., 2, 2) broadcastable -> (..., 2).
+def _rotated(vec: Tensor, rot: Tensor, sign: tuple[float, float]) -> Tensor:
+    """vec * cos + swap(vec) * sin * sign: (x, y) -> (c x + sign0 s y, c y + sign1 s x), as whole tensors.
 
-    Written per component (no (..., 2, 2) product + reduction, which is slow in onnxruntime)."""
-    c, s = rot[..., 0, 0], rot[..., 1, 0]
-    x, y = vec[..., 0], vec[..., 1]
-    return torch.stack([c * x - s * y, s * x + c * y], -1)
+    Written without a (..., 2, 2) product + reduction (slow in onnxruntime) and without splitting and
+    re-stacking the components (four kernels more per call); the same floating-point operations as
+    per-component code."""
+    c, s = rot[..., 0:1, 0], rot[..., 1:2, 0]  # (..., 1) cos, sin
+    return vec * c + vec.flip(-1) * (s * torch.tensor(sign, dtype=vec.dtype, device=vec.device))
+
+
+def rotate(vec: Tensor, rot: Tensor) -> Tensor:
+    """Apply R to vectors: vec (..., 2), rot (..., 2, 2) broadcastable -> (..., 2)."""
+    return _rotated(vec, rot, (-1.0, 1.0))
 
 
 def rotate_inv(vec: Tensor, rot: Tensor) -> Tensor:
     """Apply R^T to vectors (scene-frame direction -> frame of R): vec (..., 2), rot (..., 2, 2)."""
-    c, s = rot[..., 0, 0], rot[..., 1, 0]
-    x, y = vec[..., 0], vec[..., 1]
-    return torch.stack([c * x + s * y, -s * x + c * y], -1)
+    return _rotated(vec, rot, (1.0, -1.0))
 
 
 def safe_norm(vec: Tensor, eps: float = 1e-12) -> Tensor:

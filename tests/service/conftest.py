@@ -46,10 +46,11 @@ def make_server(model_dir) -> Iterator[Callable[..., ServerThread]]:
     started: list[ServerThread] = []
 
     def make(ready: bool = True, **overrides) -> ServerThread:  # noqa: ANN003
-        # queue-wait shedding off unless a test sets it (test_admission does): the flow tests build queues
+        # queue-wait shedding off unless a test sets it (test_admission does): the flow tests build queues,
+        # behind one inference worker (the served default is one per core)
         base = ServiceConfig(
             port=0, metrics_port=0, model_dir=model_dir, grace_s=5.0, max_queue_delay_ms=1.0,
-            max_queue_wait_ms=6e4, overload_queue_wait_ms=6e4,
+            max_queue_wait_ms=6e4, overload_queue_wait_ms=6e4, inference_workers=1,
         )
         st = ServerThread(dataclasses.replace(base, **overrides))
         started.append(st)
