@@ -52,6 +52,8 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--metrics-host", help="bind address of /metrics (default: --host)")
     p.add_argument("--health-port", type=int, help="plaintext health-only port for probes (default: none)")
     p.add_argument("--reflection", action="store_const", const=True, help="enable gRPC server reflection")
+    p.add_argument("--reuse-port", action="store_const", const=True,
+                   help="SO_REUSEPORT: several server processes share the port (one per core)")
     p.add_argument("--max-concurrent-streams", type=int, help="RPCs in flight per connection (default 64)")
     p.add_argument("--max-connection-age-s", type=float, help="close connections after this age (default 300)")
     p.add_argument("--max-connection-age-grace-s", type=float, help="grace for RPCs of an aged connection (30)")

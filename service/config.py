@@ -37,6 +37,8 @@ class ServiceConfig:
     health_port: a second, plaintext listener with grpc.health.v1 only (kubelet's native gRPC probes cannot
         speak TLS or send tokens); negative = none, 0 = any free port.
     reflection: gRPC server reflection (grpcurl without the proto); off unless asked for.
+    reuse_port: let several server processes bind the same port (SO_REUSEPORT; the kernel spreads connections),
+        one process per core; off by default so that a second server on a taken port fails loudly.
     max_concurrent_streams: RPCs in flight per HTTP/2 connection.
     max_connection_age_s / max_connection_age_grace_s: connections are closed (GOAWAY) after this age, with
         this grace for their RPCs, so clients re-resolve and spread over replicas; 0 = no limit.
@@ -68,6 +70,7 @@ class ServiceConfig:
     metrics_host: str = ""
     health_port: int = -1
     reflection: bool = False
+    reuse_port: bool = False
     max_concurrent_streams: int = 64
     max_connection_age_s: float = 300.0
     max_connection_age_grace_s: float = 30.0

@@ -74,7 +74,7 @@ class RefinerServer:
         opts = [
             ("grpc.max_receive_message_length", cfg.max_message_bytes),
             ("grpc.max_send_message_length", cfg.max_message_bytes),
-            ("grpc.so_reuseport", 0),
+            ("grpc.so_reuseport", 1 if cfg.reuse_port else 0),
             ("grpc.max_concurrent_streams", cfg.max_concurrent_streams),
         ]
         if cfg.max_connection_age_s > 0:

@@ -89,3 +89,14 @@ def test_stopping_one_replica_mid_load_fails_no_call(replicas):
     assert set(codes) == {"OK"}, {c: codes.count(c) for c in set(codes)}
     survivors = [scrape(m, OK_REFINES) for _, _, m in replicas[1:]]
     assert sum(survivors) + served_before <= len(codes) and min(survivors) > 0
+
+
+def test_processes_share_a_port_only_with_reuse_port(make_server):
+    """--reuse-port: one process per core on one port (the kernel spreads connections); without it a second
+    server on a taken port fails at start instead of silently sharing it."""
+    port = free_port()
+    first = make_server(port=port, reuse_port=True)
+    second = make_server(port=port, reuse_port=True)
+    assert first.port == second.port == port
+    with pytest.raises(RuntimeError, match="bind"):
+        make_server(port=port)
