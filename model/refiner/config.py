@@ -35,6 +35,7 @@ class RefinerConfig:
     lane_topk: int = io_spec.LANE_TOPK
     braid_eps: float = io_spec.BRAID_EPS
     preselect_stride: int = 10  # waypoint subsampling for the cheap lane pre-selection
+    tl_search_stride: int = 1  # closest step to each lane: 1 = every step, s = coarse grid then +-(s-1) steps
     num_freqs: int = 6
     shared_iterations: bool = True  # one attention stack for all iterations (as the official code)
     layers_per_iter: int = 1  # T-T then T-L attention layers per iteration

@@ -179,7 +179,7 @@ class SRefiner(nn.Module):
             tt_mask = valid & topo.braid_mask(y_scene, cfg.braid_eps)
         else:
             tt_mask = valid & (tt.dist <= cfg.tt_radius)
-        tl = topo.traj_lane(kin, origin, rot, lanes, cfg.lane_topk, cfg.preselect_stride)
+        tl = topo.traj_lane(kin, origin, rot, lanes, cfg.lane_topk, cfg.preselect_stride, cfg.tl_search_stride)
         return tt, tt_mask, tl
 
     def _mode_keys(self, y: Tensor) -> Tensor | None:
@@ -235,7 +235,8 @@ class ExportWrapper(nn.Module):
         return self.model(*args, final_only=True)[0]
 
 
-INFERENCE_OVERRIDES = ("topology", "preselect_stride", "lane_topk")  # keys that leave the weights' shapes as they are
+# keys that leave the weights' shapes as they are
+INFERENCE_OVERRIDES = ("topology", "preselect_stride", "lane_topk", "tl_search_stride")
 
 
 def build_from_checkpoint(

@@ -215,12 +215,46 @@ def point_to_polyline(points: Tensor, lines: Tensor) -> tuple[Tensor, Tensor]:
     return safe_norm(points.unsqueeze(-2) - closest), closest
 
 
-def traj_lane(kin: Tensor, origin: Tensor, rot: Tensor, lanes: Lanes, k: int, stride: int) -> TrajLaneTopology:
+def closest_steps(traj: Tensor, sel: Tensor, search_stride: int = 1) -> Tensor:
+    """t_ik: per trajectory and gathered lane, the first step whose waypoint is nearest to a lane point.
+
+    Args:
+        traj: (B, A, K, T, 2) scene frame; sel: (B, A, K, M, P, 2) the gathered lanes' points.
+        search_stride: 1 = every step (exact); s > 1 = every s-th step first, then the 2s - 1 steps around the
+            best of those (cheaper; differs only where the distance has two separate minima over time).
+
+    Returns:
+        (B, A, K, M) int64.
+    """
+    steps, m, points = traj.shape[-2], sel.shape[-3], sel.shape[-2]
+    sx, sy = sel[..., 0].flatten(-2).unsqueeze(-2), sel[..., 1].flatten(-2).unsqueeze(-2)  # (B, A, K, 1, M*P)
+    coarse = traj[..., ::search_stride, :]
+    # distances laid out (T, M * P) (contiguous inner span), min over P, then the first T reaching it (= the
+    # flat (T, P) argmin's step)
+    dx = coarse[..., 0].unsqueeze(-1) - sx  # (B, A, K, T', M*P), exact
+    dy = coarse[..., 1].unsqueeze(-1) - sy
+    best = torch.argmin((dx * dx + dy * dy).unflatten(-1, (m, points)).amin(-1), -2)  # (B, A, K, M)
+    if search_stride <= 1:
+        return best
+    offsets = torch.arange(1 - search_stride, search_stride, device=traj.device)  # (W,)
+    cand = torch.clamp(best.unsqueeze(-1) * search_stride + offsets, 0, steps - 1)  # (B, A, K, M, W), ascending
+    way = torch.gather(traj, 3, cand.flatten(-2).unsqueeze(-1).expand(-1, -1, -1, -1, 2))  # (B, A, K, M*W, 2)
+    way = way.unflatten(3, (m, -1))  # (B, A, K, M, W, 2)
+    ex = way[..., 0].unsqueeze(-1) - sel[..., 0].unsqueeze(-2)  # (B, A, K, M, W, P)
+    ey = way[..., 1].unsqueeze(-1) - sel[..., 1].unsqueeze(-2)
+    pick = torch.argmin((ex * ex + ey * ey).amin(-1), -1, keepdim=True)  # (B, A, K, M, 1)
+    return torch.gather(cand, -1, pick)[..., 0]
+
+
+def traj_lane(
+    kin: Tensor, origin: Tensor, rot: Tensor, lanes: Lanes, k: int, stride: int, search_stride: int = 1
+) -> TrajLaneTopology:
     """Soft-braid topology between each trajectory and its k pre-selected lanes.
 
     Args:
         kin: (B, A, K, T, 6) scene-frame positions, velocities, accelerations (`kinematics`);
-        origin (B, A, 2); rot (B, A, 2, 2); lanes: the scene's `lane_table`.
+        origin (B, A, 2); rot (B, A, 2, 2); lanes: the scene's `lane_table`; k lanes per trajectory,
+        pre-selected on every `stride`-th waypoint; search_stride: `closest_steps`.
 
     Returns:
         lambda(i <- k) = [v_i, a_i at t_ik, d_ik, cos/sin theta_ik] in frame i, where t_ik is the step
@@ -230,15 +264,8 @@ def traj_lane(kin: Tensor, origin: Tensor, rot: Tensor, lanes: Lanes, k: int, st
     idx = preselect_lanes(traj, lanes.points, lanes.mask, k, stride)
     chosen = select_lanes(lanes, idx)
     sel = chosen.points  # (B, A, K, M, P, 2)
-    steps, points = traj.shape[-2], sel.shape[-2]
-    # t_ik from waypoint-to-lane-point distances laid out (T, M * P) (contiguous inner span), min over P, then
-    # the first T reaching it (= the flat (T, P) argmin's step); then the exact point-to-polyline distance for
-    # that waypoint only.
-    sx, sy = sel[..., 0].flatten(-2).unsqueeze(-2), sel[..., 1].flatten(-2).unsqueeze(-2)  # (B, A, K, 1, M*P)
-    dx = traj[..., 0].unsqueeze(-1) - sx  # (B, A, K, T, M*P), exact
-    dy = traj[..., 1].unsqueeze(-1) - sy
-    d2 = (dx * dx + dy * dy).unflatten(-1, (k, points)).amin(-1)  # (B, A, K, T, M)
-    onehot_t = _onehot(torch.argmin(d2, -2), steps, d2)  # (B, A, K, M, T)
+    # t_ik from waypoint-to-lane-point distances, then the exact point-to-polyline distance for that waypoint only
+    onehot_t = _onehot(closest_steps(traj, sel, search_stride), traj.shape[-2], traj)  # (B, A, K, M, T)
     at = _at_step(onehot_t, kin).unflatten(-1, (3, 2))  # (B, A, K, M, 3, 2): C_ik, v_i, a_i at t_ik
     way_pt = at[..., 0, :]
     dist, closest = point_to_polyline(way_pt.unsqueeze(-2), sel)  # (B, A, K, M, 1, S)

@@ -133,3 +133,15 @@ def test_equal_lane_distances_keep_the_lower_index_first_at_any_distance():
         mask = torch.ones(1, 4, dtype=torch.bool)
         idx = topo.preselect_lanes(traj, lanes, mask, 3, 5)
         assert idx[0, 0, 0].tolist() == [0, 1, 2]
+
+
+@pytest.mark.parametrize("search_stride", [3, 5])
+def test_coarse_closest_step_search_finds_the_exact_step_of_a_single_minimum(search_stride):
+    """A trajectory passing a lane once: the coarse grid and its refinement window find the exact step."""
+    traj = _line((0.0, 0.0), (0.0, 1.0))[None, None, None]  # north along x = 0, y = 1 .. 30
+    ys = torch.linspace(-10.0, 10.0, 10)
+    lanes = torch.stack([torch.stack([ys, torch.full_like(ys, y0)], -1) for y0 in (15.3, 29.6, 1.2, 7.0)])
+    sel = lanes[None, None, None]  # (1, 1, 1, M=4, P, 2)
+    exact = topo.closest_steps(traj, sel, 1)
+    assert exact[0, 0, 0].tolist() == [14, 29, 0, 6]  # waypoint t is at y = t + 1
+    torch.testing.assert_close(topo.closest_steps(traj, sel, search_stride), exact, rtol=0, atol=0)
