@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import hashlib
 import json
 import warnings
 from collections.abc import Mapping
@@ -26,21 +25,13 @@ import numpy as np
 
 from model import io_spec
 from model.cli_args import parse_settings
-from model.io_spec import ModelContract
+from model.io_spec import ModelContract, sha256_file
 
 OPSET = 17
 # Semantic version of each shipped model: major = tensor contract (model/io_spec.py), minor = a retrained or
 # re-architected network, patch = the same weights re-exported. The version string adds the training data
 # and the export date as semver build metadata, e.g. "1.0.0+interaction-train.20261216".
 MODEL_SEMVER = {"baseline": "1.0.0", "refiner": "0.1.1"}
-
-
-def sha256_file(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def example_inputs(

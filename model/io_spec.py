@@ -11,7 +11,9 @@ L lanes, P points per lane.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Final
 
 # --- time --------------------------------------------------------------------------------------------
@@ -92,6 +94,15 @@ class ModelContract:
             t.name: {i: a for i, a in enumerate(t.axes) if isinstance(a, str)}
             for t in (*self.inputs, *self.outputs)
         }
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex SHA-256 of a file: what a model's sidecar records and the service checks before loading it."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
 
 
 _LANES = (

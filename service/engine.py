@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,7 +11,7 @@ import numpy as np
 import onnxruntime as ort
 
 from model import io_spec
-from model.io_spec import ModelContract
+from model.io_spec import ModelContract, sha256_file
 from service.errors import ContractError
 
 _ORT_TYPES = {"float32": "tensor(float)", "bool": "tensor(bool)"}
@@ -26,14 +25,6 @@ class ModelMeta:
     version: str
     sha256: str
     sidecar: dict[str, Any]
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def check_contract(sess: ort.InferenceSession, contract: ModelContract) -> None:

@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
 
 from model.data.interaction import default_data_root
+
+# tests/ports.py, importable as `ports` from every test (import-mode=importlib puts no test folder on sys.path)
+_spec = importlib.util.spec_from_file_location("ports", Path(__file__).with_name("ports.py"))
+sys.modules["ports"] = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(sys.modules["ports"])
 
 SMALL_RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
 

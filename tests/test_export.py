@@ -11,7 +11,8 @@ import onnx
 import pytest
 
 from model import io_spec
-from model.export import example_inputs, export_onnx, parity_max_abs_err, sha256_file
+from model.export import example_inputs, export_onnx, parity_max_abs_err
+from model.io_spec import sha256_file
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("fixture_models", ROOT / "tests/service/fixture_models.py")

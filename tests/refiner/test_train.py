@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import torch
+from ports import free_port
 
 from model.data.dataset import SceneDataset
 from model.refiner.config import RefinerConfig, TrainConfig
@@ -66,12 +66,6 @@ def test_epoch_validate_checkpoint_and_resume(cache_dir, tmp_path):
     assert (tmp_path / "log.jsonl").read_text().count('"kind": "epoch"') == 1
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def test_torchrun_ddp_replicas_stay_identical(cache_dir, tmp_path):
     cmd = [
         sys.executable,
@@ -84,7 +78,7 @@ def test_torchrun_ddp_replicas_stay_identical(cache_dir, tmp_path):
         "--master_addr",
         "127.0.0.1",
         "--master_port",
-        str(_free_port()),
+        str(free_port()),
         str(REPO / "tests" / "refiner" / "ddp_worker.py"),
         str(cache_dir),
         RECORDING,

@@ -6,7 +6,6 @@ from __future__ import annotations
 import asyncio
 import os
 import re
-import socket
 import subprocess
 import sys
 import threading
@@ -15,6 +14,7 @@ import urllib.request
 
 import grpc
 import numpy as np
+from ports import free_port  # noqa: F401 - re-exported for the service tests
 from prometheus_client import REGISTRY
 
 from model import io_spec
@@ -24,12 +24,6 @@ from service.config import ServiceConfig
 from service.server import RefinerServer
 
 K, T = io_spec.NUM_MODES, io_spec.FUT_STEPS
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def start_subprocess_server(model_dir, metrics_port: int, *flags: str, drain_delay_s: float = 1.0):  # noqa: ANN001, ANN201
