@@ -6,6 +6,7 @@ import torch
 from torch import Tensor, nn
 
 from model.nn.embedding import MLP as SharedMLP
+from model.nn.select import smallest_k
 
 
 def MLP(d_in: int, d_hidden: int, d_out: int) -> nn.Sequential:  # noqa: N802 (reads like a layer)
@@ -56,7 +57,7 @@ def gather_topk_lanes(xy: Tensor, lanes: Tensor, lane_mask: Tensor, k: int) -> t
     d = d + 1e-6 * torch.ones_like(lane_mask, dtype=d.dtype).cumsum(-1).unsqueeze(1)
     far = torch.full_like(d, 1e6)
     d = torch.cat([torch.where(lane_mask.unsqueeze(1), d, far), far[:, :, :1].expand(-1, -1, k)], dim=-1)
-    dist, idx = torch.topk(d, k, dim=-1, largest=False)
+    dist, idx = smallest_k(d, k)  # the index term above does not survive float32 beyond ~8 m; this does
     return idx, dist, dist < 1e5
 
 

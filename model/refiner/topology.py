@@ -17,6 +17,7 @@ import torch
 from torch import Tensor
 
 from model.nn.geometry import rotate_inv, safe_norm, soft_direction, velocity_acceleration
+from model.nn.select import smallest_k
 
 TT_FEATURES: int = 11  # v_i, v_j, a_i, a_j (2 each), d_ij, (cos, sin) theta_ij
 TL_FEATURES: int = 7  # v_i, a_i (2 each), d_ik, (cos, sin) theta_ik
@@ -148,12 +149,9 @@ def preselect_lanes(traj: Tensor, lanes: Tensor, lane_mask: Tensor, k: int, stri
     d2 = d2.unflatten(2, (-1, p.shape[2])).amin(-1)  # (B, A*K*Ts, L); -1 keeps A, L dynamic in ONNX
     d2 = d2.unflatten(1, (-1, traj.shape[2], t_idx.shape[0])).amin(3)  # (B, A, K, L)
     d2 = d2.masked_fill(~lane_mask[:, None, None, :], 1e12)
-    # Successive lanes share end points, so exact ties are common: a stable sort breaks them by lane index, the
-    # same way for any padding and in onnxruntime (its TopK puts the lower index first), where adding a small
-    # multiple of the index does not survive float32 rounding beyond a few metres.
-    if torch.onnx.is_in_onnx_export():  # ONNX TopK: "the element with the lower index will appear first"
-        return torch.topk(d2, k, dim=-1, largest=False, sorted=True).indices
-    return torch.sort(d2, dim=-1, stable=True).indices[..., :k]  # torch.topk does not promise an order on ties
+    # Successive lanes share end points, so exact ties are common: `smallest_k` breaks them by lane index, the
+    # same way for any padding and in onnxruntime.
+    return smallest_k(d2, k)[1]
 
 
 class Lanes(NamedTuple):

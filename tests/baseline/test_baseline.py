@@ -148,3 +148,17 @@ def test_final_reg_weight_adds_the_last_step_huber_of_the_winner():
     assert plain["reg"] == pytest.approx(path, rel=1e-6)
     assert weighted["reg"] == pytest.approx(path + 2.0 * 2.5, rel=1e-6)
 
+
+
+
+@pytest.mark.parametrize("far", [1.0, 300.0])
+def test_nearest_lanes_keep_index_order_on_exact_ties_at_any_distance(far):
+    """Lanes sharing end points tie exactly. Far from an agent the old `+1e-6 * index` tie-break vanished in
+    float32 and torch.topk ordered the tie arbitrarily, unlike onnxruntime's TopK (lower index first): the
+    torch baseline then differed from the shipped ONNX by up to 0.55 m on FT validation scenes."""
+    from model.baseline.layers import gather_topk_lanes
+
+    lane = torch.stack([torch.linspace(0.0, 9.0, 10), torch.full((10,), far)], -1)
+    lanes = torch.stack([lane + 50.0, lane, lane, lane, lane.flip(0), lane])[None]  # lanes 1..5 tie
+    idx, dist, valid = gather_topk_lanes(torch.zeros(1, 1, 2), lanes, torch.ones(1, 6, dtype=torch.bool), 4)
+    assert idx[0, 0].tolist() == [1, 2, 3, 4] and valid.all()
