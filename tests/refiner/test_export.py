@@ -3,14 +3,13 @@ and without history."""
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import onnxruntime as ort
 import pytest
 import torch
 
 from model import io_spec
+from model.export import export_onnx
 from model.refiner.config import RefinerConfig
 from model.refiner.network import ExportWrapper, SRefiner
 from model.refiner.train import INPUTS
@@ -26,18 +25,7 @@ def exported(request, tmp_path_factory, real_scenes, inputs_of):
     wrapper = ExportWrapper(SRefiner(cfg)).eval()
     x = inputs_of(real_scenes[:2])
     path = tmp_path_factory.mktemp("onnx") / "refiner.onnx"
-    with torch.no_grad(), warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        torch.onnx.export(
-            wrapper,
-            tuple(x[k] for k in INPUTS),
-            str(path),
-            input_names=NAMES_IN,
-            output_names=NAMES_OUT,
-            dynamic_axes=io_spec.REFINER_CONTRACT.dynamic_axes(),
-            opset_version=17,
-            dynamo=False,
-        )
+    export_onnx(wrapper, io_spec.REFINER_CONTRACT, {k: x[k].numpy() for k in INPUTS}, path, {})  # the shipped path
     return wrapper, ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
 
 
