@@ -11,11 +11,12 @@
 #      on its in-sample modes (`srefiner predict-cache --embeddings --pred-dir .cache/predictions/baseline_emb`)
 #   f: scene-aware network whose (agent, mode) tokens also attend to the agent's other modes (mode_attention),
 #      on in-sample modes (compare with b)
+#   g: (b) with the loss on the scored agents only (regress=scored; the metric scores only those)
 # (The shipped recipe, model/configs/refiner.json, trains on all training scenes and mixes the two inputs.)
-# Usage: scripts/gonogo.sh a|b|c|d|e|f [CPU]   (each run is resumable: the same command continues it)
+# Usage: scripts/gonogo.sh a|b|c|d|e|f|g [CPU]   (each run is resumable: the same command continues it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-row=${1:?row a|b|c|d|e|f}
+row=${1:?row a|b|c|d|e|f|g}
 cpu=${2:-0}
 old=(--set context=false --set heads=4 --set shared_iterations=true)
 case $row in
@@ -25,6 +26,7 @@ case $row in
   d) name=d_context_oof;      pred=.cache/predictions/oof;      net=() ;;
   e) name=e_embed_insample;   pred=.cache/predictions/baseline_emb; net=(--set mode_embed_dim=128) ;;
   f) name=f_modeattn_insample; pred=.cache/predictions/baseline; net=(--set mode_attention=true) ;;
+  g) name=g_scored_insample;  pred=.cache/predictions/baseline; net=(--set regress=scored) ;;
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \

@@ -89,8 +89,40 @@ async def run_load(
         "wall_s": wall,
         "throughput_scenes_per_s": scenes / wall,
         "latency_ms": {q: float(np.percentile(lat, p)) for q, p in (("p50", 50), ("p90", 90), ("p99", 99))}
-        | {"max": float(lat.max())},
+        | {"max": float(lat.max()), "mean": float(lat.mean())},
     }
+
+
+def scene_latency_totals(metrics_url: str, method: str = "Refine") -> tuple[float, float]:
+    """(sum of seconds, count) of the server's `srefiner_scene_latency_seconds` for `method`, all agent buckets."""
+    import urllib.request
+
+    from prometheus_client.parser import text_string_to_metric_families
+
+    with urllib.request.urlopen(metrics_url, timeout=5) as r:  # noqa: S310 - a URL the user gives
+        text = r.read().decode()
+    total = count = 0.0
+    for fam in text_string_to_metric_families(text):
+        if fam.name != "srefiner_scene_latency_seconds":
+            continue
+        for sample in fam.samples:
+            if sample.labels.get("method") != method:
+                continue
+            if sample.name.endswith("_sum"):
+                total += sample.value
+            elif sample.name.endswith("_count"):
+                count += sample.value
+    return total, count
+
+
+def server_agreement(before: tuple[float, float], after: tuple[float, float], client: dict[str, Any],
+                     scenes_per_request: int) -> dict[str, float]:
+    """The server's mean per-scene latency over the run (histogram sum / count) against the client's mean
+    request latency per scene; `ratio` 1 = the two agree."""
+    seconds, n = after[0] - before[0], after[1] - before[1]
+    server_ms = 1e3 * seconds / n if n else float("nan")
+    client_ms = client["latency_ms"]["mean"] / scenes_per_request
+    return {"server_scene_mean_ms": server_ms, "client_scene_mean_ms": client_ms, "ratio": server_ms / client_ms}
 
 
 def _pct(values: list[float]) -> dict[str, float]:
@@ -232,8 +264,12 @@ def run(args: argparse.Namespace) -> int:
                           args.arrivals == "poisson", metadata=metadata)
         )
     else:
+        before = scene_latency_totals(args.metrics_url) if args.metrics_url else None
         report = asyncio.run(run_load(args.target, requests, args.concurrency, args.duration, args.timeout_s,
                                       metadata=metadata))
+        if before is not None:
+            after = scene_latency_totals(args.metrics_url)
+            report["server_histogram"] = server_agreement(before, after, report, args.scenes_per_request)
     report |= {
         "target": args.target,
         "concurrency": None if args.rate else args.concurrency,
@@ -268,5 +304,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rate", type=float, help="open loop: offered requests per second (else closed loop)")
     p.add_argument("--arrivals", choices=("poisson", "fixed"), default="poisson", help="open-loop arrivals")
     p.add_argument("--token-file", help="file holding the bearer token to send")
+    p.add_argument("--metrics-url", help="the server's /metrics (e.g. http://127.0.0.1:9464/metrics): compare "
+                                         "its per-scene latency histogram with the client's figure (closed loop)")
     p.add_argument("--report", help="write the JSON report here")
     p.set_defaults(func=run)

@@ -227,3 +227,21 @@ def test_lane_resampling_matches_model_polyline():
     np.testing.assert_allclose(pieces, np.concatenate(want), atol=1e-6)
     np.testing.assert_array_equal(owner, np.repeat(np.arange(len(lanes)), [len(w) for w in want]))
     assert (np.bincount(owner) > 1).any()
+
+
+def test_load_test_compares_its_latency_with_the_servers_per_scene_histogram(make_server):
+    """`srefiner loadtest --metrics-url`: the server's per-scene histogram over the run (sum / count) against the
+    client's mean; the server's time is part of each round trip, so it is below the client's but close."""
+    import asyncio
+
+    from service.loadtest import build_requests, run_load, scene_latency_totals, server_agreement
+
+    srv = make_server()
+    srv.slow_down("refiner", 0.01)  # 10 ms of model time per batch, so that transport is a small share
+    url = f"http://127.0.0.1:{srv.server.metrics_port}/metrics"
+    requests = build_requests([synthetic_scene(f"h{i}", agents=4, seed=i) for i in range(4)], 1, count=4)
+    before = scene_latency_totals(url)
+    report = asyncio.run(run_load(f"127.0.0.1:{srv.port}", requests, concurrency=2, duration_s=1.0))
+    agree = server_agreement(before, scene_latency_totals(url), report, 1)
+    assert report["ok_requests"] > 20 and scene_latency_totals(url)[1] - before[1] == report["scenes"]
+    assert 0.5 < agree["ratio"] <= 1.0, agree
