@@ -22,8 +22,6 @@ HIST_STEPS: Final[int] = 10  # observed steps including the present (INTERACTION
 FUT_STEPS: Final[int] = 30  # predicted steps (INTERACTION)
 WINDOW_STRIDE: Final[int] = 10  # frames between window starts
 MIN_SCORED_AGENTS: Final[int] = 2  # windows with fewer scored agents are dropped
-AV2_HIST_STEPS: Final[int] = 50
-AV2_FUT_STEPS: Final[int] = 60
 
 # --- modes -------------------------------------------------------------------------------------------
 NUM_MODES: Final[int] = 6
@@ -47,9 +45,6 @@ MAX_SCENE_LANES: Final[int] = 256  # cap on lanes stored per scene (nearest firs
 TT_RADIUS: Final[float] = 50.0  # trajectory-trajectory radius tau_a, metres
 TL_RADIUS: Final[float] = 10.0  # trajectory-lane radius tau_l, metres
 LANE_TOPK: Final[int] = 8  # lanes gathered per trajectory (top-k nearest), flat in map size
-BASELINE_LANE_TOPK: Final[int] = 16  # lanes gathered per agent by the baseline encoder
-BASELINE_END_LANE_TOPK: Final[int] = 8  # lanes the refinement stage gathers per proposed end point
-BASELINE_END_LANE_RADIUS: Final[float] = 30.0  # metres; lanes the baseline's refinement stage reads per end point
 BRAID_EPS: Final[float] = 2.0  # metres, braid-topology threshold epsilon (about one vehicle width)
 REFINE_ITERS: Final[int] = 3  # iterations I
 CONTEXT_LANE_TOPK: Final[int] = 16  # lanes nearest each agent's present position read by the refiner's context

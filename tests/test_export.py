@@ -11,6 +11,7 @@ import onnx
 import pytest
 
 from model import io_spec
+from model.baseline.network import BaselineConfig
 from model.export import example_inputs, export_onnx, parity_max_abs_err
 from model.io_spec import sha256_file
 
@@ -73,7 +74,7 @@ def test_baseline_onnx_is_finite_on_zero_length_and_padded_lanes(tmp_path, real_
     answers when a scene with fewer lanes than the top-k was batched with a larger one."""
     import torch
 
-    from model.baseline.network import BaselineConfig, BaselineForecaster
+    from model.baseline.network import BaselineForecaster
     from service.codec import SceneArrays, collate
 
     torch.manual_seed(0)
@@ -89,7 +90,7 @@ def test_baseline_onnx_is_finite_on_zero_length_and_padded_lanes(tmp_path, real_
         SceneArrays(many.track_ids, many.pose, None, many.hist_xy, many.hist_mask, many.lanes, many.lane_attr),
     ]
     feeds = collate(arrays)  # scene 0: 3 real lanes (< top-k) padded to scene 1's lane count
-    assert feeds["lane_mask"][0].sum() == 3 < io_spec.BASELINE_LANE_TOPK
+    assert feeds["lane_mask"][0].sum() == 3 < BaselineConfig().lane_topk
     import onnxruntime as ort
 
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])

@@ -35,7 +35,9 @@ class BaselineConfig:
     heads: int = 8
     enc_layers: int = 2
     dec_layers: int = 1
-    lane_topk: int = io_spec.BASELINE_LANE_TOPK
+    lane_topk: int = 16  # lanes gathered per agent by the encoder
+    end_lane_topk: int = 8  # lanes the refinement stage gathers per proposed end point
+    end_lane_radius: float = 30.0  # metres; the lanes it reads per end point
     agent_radius: float = io_spec.TT_RADIUS
     dropout: float = 0.0
     refine_stage: bool = False  # second pass that re-reads the lanes around each proposed end point
@@ -102,7 +104,7 @@ class RefineStage(nn.Module):
     def __init__(self, cfg: BaselineConfig) -> None:
         super().__init__()
         d = cfg.width
-        self.topk = io_spec.BASELINE_END_LANE_TOPK
+        self.topk, self.radius = cfg.end_lane_topk, cfg.end_lane_radius
         self.traj = MLP(io_spec.FUT_STEPS * 2, d, d)
         self.rel_l2e = MLP(5, d, d)
         self.null_lane = nn.Parameter(torch.zeros(d))
@@ -123,7 +125,7 @@ class RefineStage(nn.Module):
         e_xy = to_scene(e_local[..., :2], pose.unsqueeze(1))
         e = torch.cat([e_xy, (e_local[..., 2] + pose[..., 2].unsqueeze(1)).unsqueeze(-1)], dim=-1).view(B, K * A, 3)
         pair, valid = lane_pair_keys(e, lane_feat, lane_pose, lanes, lane_mask, self.topk,
-                                     io_spec.BASELINE_END_LANE_RADIUS, self.rel_l2e, self.null_lane)
+                                     self.radius, self.rel_l2e, self.null_lane)
         h = self.lane_blk(x.reshape(B, 1, K * A, -1), pair, valid, self_attend=False).view(B, K, A, -1)
         h = self.agent_blk(h, r_a2a, a_mask, self_attend=True)
         return local + self.head(h).view(B, K, A, T, 2)

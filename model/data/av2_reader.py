@@ -17,7 +17,10 @@ import numpy as np
 from model.data.errors import DataError
 from model.data.lanes import LaneFlags, LaneSet, build_lane_set, select_lanes
 from model.data.scene import Scene
-from model.io_spec import AV2_FUT_STEPS, AV2_HIST_STEPS, MAX_SCENE_LANES, SCENE_LANE_RADIUS
+from model.io_spec import MAX_SCENE_LANES, SCENE_LANE_RADIUS
+
+AV2_HIST_STEPS = 50  # Argoverse 2 motion forecasting: 5 s observed, 6 s predicted at 10 Hz
+AV2_FUT_STEPS = 60
 
 
 @dataclass(frozen=True)

@@ -2,9 +2,16 @@ from pathlib import Path
 
 import numpy as np
 
-from model.data.av2_reader import AV2Config, load_av2_lanes, read_av2_scene, scenario_files
+from model.data.av2_reader import (
+    AV2_FUT_STEPS,
+    AV2_HIST_STEPS,
+    AV2Config,
+    load_av2_lanes,
+    read_av2_scene,
+    scenario_files,
+)
 from model.data.scene import collate
-from model.io_spec import AV2_FUT_STEPS, AV2_HIST_STEPS, LANE_MAX_LENGTH, SCENE_LANE_RADIUS
+from model.io_spec import LANE_MAX_LENGTH, SCENE_LANE_RADIUS
 
 
 def test_av2_scene(av2_dir: Path) -> None:
