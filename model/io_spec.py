@@ -38,6 +38,8 @@ LANE_ATTRS: Final[tuple[str, ...]] = (
     "subtype_other",
 )
 LANE_ATTR_DIM: Final[int] = len(LANE_ATTRS)
+LANE_WIDTH, LANE_ONE_WAY, LANE_INTERSECTION = (LANE_ATTRS.index(n) for n in ("width", "one_way", "intersection"))
+LANE_SUBTYPES: Final[slice] = slice(LANE_ATTRS.index("subtype_road"), LANE_ATTRS.index("subtype_other") + 1)
 SCENE_LANE_RADIUS: Final[float] = 60.0  # metres; lanes with a point this close to an agent's present position
 MAX_SCENE_LANES: Final[int] = 256  # cap on lanes stored per scene (nearest first)
 

@@ -55,13 +55,13 @@ def _lanes(lanes: np.ndarray | None, attr: np.ndarray | None) -> list[pb.Lane]:
     flat = np.asarray(lanes, np.float32).reshape(len(lanes), -1).tolist()
     if attr is None:
         return [pb.Lane(points_xy=p) for p in flat]
-    sub = 1 + np.argmax(attr[:, 3:6], axis=1)  # road, highway, other -> enum 1..3
+    sub = pb.LANE_SUBTYPE_ROAD + np.argmax(attr[:, io_spec.LANE_SUBTYPES], axis=1)  # road, highway, other
     return [
         pb.Lane(
             points_xy=p,
-            width=float(a[0]),
-            one_way=bool(a[1] > 0.5),
-            intersection=bool(a[2] > 0.5),
+            width=float(a[io_spec.LANE_WIDTH]),
+            one_way=bool(a[io_spec.LANE_ONE_WAY] > 0.5),
+            intersection=bool(a[io_spec.LANE_INTERSECTION] > 0.5),
             subtype=int(s),
         )
         for p, a, s in zip(flat, attr, sub, strict=True)

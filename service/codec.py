@@ -213,7 +213,8 @@ def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
         limit = io_spec.MAX_LANE_POINTS_PER_SCENE
         raise Invalid([(f"{path}.lanes", f"{counts.sum() // 2} lane points > limit {limit} per scene")])
     attr = lane_attributes(lanes)
-    bad_width = ~((attr[:, 0] > 0) & (attr[:, 0] <= MAX_SIZE_M))  # NaN and +-Inf fail
+    width = attr[:, io_spec.LANE_WIDTH]
+    bad_width = ~((width > 0) & (width <= MAX_SIZE_M))  # NaN and +-Inf fail
     if bad_width.any():
         raise Invalid([(f"{path}.lanes[{_first_bad(bad_width)}].width", f"must be in (0, {MAX_SIZE_M:g}] m")])
     pts = np.fromiter(
@@ -256,8 +257,8 @@ def lane_attributes(lanes: Sequence[pb.Lane]) -> np.ndarray:
     sub = raw[:, 3].astype(np.int64)
     sub = np.where((sub < pb.LANE_SUBTYPE_ROAD) | (sub > pb.LANE_SUBTYPE_OTHER), pb.LANE_SUBTYPE_ROAD, sub)
     attr = np.zeros((len(lanes), C), np.float32)
-    attr[:, :3] = raw[:, :3]
-    attr[np.arange(len(lanes)), 2 + sub] = 1.0
+    attr[:, [io_spec.LANE_WIDTH, io_spec.LANE_ONE_WAY, io_spec.LANE_INTERSECTION]] = raw[:, :3]
+    attr[np.arange(len(lanes)), io_spec.LANE_SUBTYPES.start + sub - pb.LANE_SUBTYPE_ROAD] = 1.0  # enum order
     return attr
 
 
