@@ -64,6 +64,7 @@ MAX_LANE_POINTS_PER_SCENE: Final[int] = 65_536  # polyline points sent, before c
 MAX_ABS_COORD: Final[float] = 1.0e5  # metres; beyond, not a scene frame in metres (and float32 loses cm)
 MAX_SIZE_M: Final[float] = 100.0  # agent length / width and lane width upper bound (metres, exclusive of 0)
 DEFAULT_LANE_WIDTH: Final[float] = 3.5  # metres, when a lane has no width
+MAX_MESSAGE_BYTES: Final[int] = 32 * 1024 * 1024  # gRPC messages both ways; holds the worst legal request
 
 # --- ONNX contract -----------------------------------------------------------------------------------
 

@@ -15,7 +15,7 @@ from service._proto import refiner_pb2 as pb
 from service._proto import refiner_pb2_grpc as pb_grpc
 
 K, T = io_spec.NUM_MODES, io_spec.FUT_STEPS
-DEFAULT_MAX_MESSAGE_BYTES = 32 * 1024 * 1024
+DEFAULT_MAX_MESSAGE_BYTES = io_spec.MAX_MESSAGE_BYTES
 
 
 def scene_to_proto(

@@ -8,6 +8,8 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from model import io_spec
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 ENV_PREFIX = "SREFINER_"
 
@@ -60,7 +62,7 @@ class ServiceConfig:
     overload_queue_wait_ms: float = 50.0
     grace_s: float = 10.0
     drain_delay_s: float = 0.0
-    max_message_bytes: int = 32 * 1024 * 1024
+    max_message_bytes: int = io_spec.MAX_MESSAGE_BYTES
     warmup: bool = True
     tls_cert: Path | None = None
     tls_key: Path | None = None

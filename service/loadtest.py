@@ -24,11 +24,13 @@ from typing import Any
 import grpc
 import numpy as np
 
+from model import io_spec
 from service._proto import refiner_pb2 as pb
 from service.client import CODE_NAMES, channel_options
 
 METHOD = "/srefiner.v1.RefinerService/Refine"
 BACKOFF_S = 0.005  # closed loop: pause of a worker after RESOURCE_EXHAUSTED
+K, T = io_spec.NUM_MODES, io_spec.FUT_STEPS
 
 
 def build_requests(scenes: list[pb.Scene], per_request: int, count: int = 64) -> list[bytes]:
@@ -241,8 +243,8 @@ def _scenes(args: argparse.Namespace) -> list[pb.Scene]:
             pose = np.concatenate([rng.uniform(-30, 30, (a, 2)), rng.uniform(-3, 3, (a, 1))], 1).astype(
                 np.float32
             )
-            modes = (pose[:, None, None, :2] + rng.normal(0, 3, (a, 6, 30, 2))).astype(np.float32)
-            lanes = rng.uniform(-40, 40, (40, 10, 2)).cumsum(1).astype(np.float32) * 0.2
+            modes = (pose[:, None, None, :2] + rng.normal(0, 3, (a, K, T, 2))).astype(np.float32)
+            lanes = rng.uniform(-40, 40, (40, io_spec.LANE_POINTS, 2)).cumsum(1).astype(np.float32) * 0.2
             out.append(scene_to_proto(f"syn{i}", np.arange(a), pose, modes, lanes=lanes))
         return out
     from service.client_cli import baseline_modes, load_scenes, to_protos
