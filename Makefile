@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 DATA_ROOT ?= ../shared/data/interaction
 STAMP := $(VENV)/.installed
 
-.PHONY: install test serve lint protos cpp image image-test clean-cache
+.PHONY: install test test-unit serve lint protos cpp image image-test clean-cache
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -28,6 +28,9 @@ cpp:
 
 test: install cpp
 	$(BIN)/python -m pytest -q tests
+
+test-unit: install  # the suite without the integration tests (data-wide, multi-process, C++, Prometheus)
+	$(BIN)/python -m pytest -q tests -m "not integration"
 
 lint: install
 	$(BIN)/ruff check model service tests scripts

@@ -118,6 +118,7 @@ def test_scored_agents_lie_on_lanes(built, lanes: LaneSet) -> None:
     assert np.median(d) < 3.0
 
 
+@pytest.mark.integration
 def test_full_data_counts(data_root: Path) -> None:
     """The spec's independently counted totals over every recording (lanes skipped to stay fast)."""
     no_lanes = LaneSet(np.zeros((0, LANE_POINTS, 2), np.float32), np.zeros((0, LANE_ATTR_DIM), np.float32),

@@ -24,6 +24,8 @@ import yaml
 from service.metrics import agent_bucket
 from tests.deploy.conftest import DEPLOY, REPO
 
+pytestmark = pytest.mark.integration
+
 LISTEN = re.compile(r"listening on 127\.0\.0\.1:(\d+) metrics=(\d+)")
 
 

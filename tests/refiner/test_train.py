@@ -66,6 +66,7 @@ def test_epoch_validate_checkpoint_and_resume(cache_dir, tmp_path):
     assert (tmp_path / "log.jsonl").read_text().count('"kind": "epoch"') == 1
 
 
+@pytest.mark.integration
 def test_torchrun_ddp_replicas_stay_identical(cache_dir, tmp_path):
     cmd = [
         sys.executable,

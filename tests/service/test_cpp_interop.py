@@ -17,6 +17,8 @@ from service._proto import refiner_pb2 as pb
 from service.client import SERVICE_CONFIG
 from service.client_cli import baseline_modes, to_protos
 
+pytestmark = pytest.mark.integration
+
 ROOT = Path(__file__).resolve().parents[2]
 CPP = ROOT / "build" / "cpp" / "srefiner_refine"
 

@@ -43,6 +43,7 @@ def _channel(replicas) -> grpc.Channel:  # noqa: ANN001
     return ch
 
 
+@pytest.mark.integration
 def test_round_robin_spreads_calls_evenly_over_three_replicas(replicas):
     req = pb.RefineRequest(scenes=[synthetic_scene("rr", agents=4)])
     with _channel(replicas) as ch:
@@ -55,6 +56,7 @@ def test_round_robin_spreads_calls_evenly_over_three_replicas(replicas):
     assert all(80 <= c <= 120 for c in counts), counts  # within +-20 % of 100 each
 
 
+@pytest.mark.integration
 def test_stopping_one_replica_mid_load_fails_no_call(replicas):
     req = pb.RefineRequest(scenes=[synthetic_scene("st", agents=4)])
     codes: list[str] = []
