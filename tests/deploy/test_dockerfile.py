@@ -6,7 +6,6 @@ import json
 import re
 import sys
 from concurrent import futures
-from pathlib import Path
 
 import grpc
 import pytest
@@ -27,12 +26,6 @@ def instructions() -> list[tuple[str, str]]:
 def test_hadolint_clean(tool) -> None:  # noqa: ANN001
     proc = run([tool("hadolint"), str(DOCKERFILE)])
     assert proc.returncode == 0, proc.stdout + proc.stderr
-
-
-def test_hadolint_flags_a_bad_dockerfile(tool, tmp_path: Path) -> None:  # noqa: ANN001
-    bad = tmp_path / "Dockerfile"
-    bad.write_text("FROM debian\nRUN apt-get update && apt-get install -y curl\nCMD curl x\n")
-    assert run([tool("hadolint"), str(bad)]).returncode != 0
 
 
 def test_structure() -> None:

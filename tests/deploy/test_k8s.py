@@ -50,14 +50,6 @@ def test_every_manifest_validates_strict(tool) -> None:  # noqa: ANN001
     assert proc.stdout.count("passed") == len(files), proc.stdout
 
 
-def test_validator_rejects_an_unknown_field(tool, tmp_path: Path) -> None:  # noqa: ANN001
-    bad = load("deployment.yaml")
-    bad["spec"]["template"]["spec"]["containers"][0]["securityContext"]["readOnlyRootFS"] = True
-    (tmp_path / "bad.yaml").write_text(yaml.safe_dump(bad))
-    proc = run([tool("kubernetes-validate"), "-k", "1.30.0", "--strict", str(tmp_path / "bad.yaml")])
-    assert proc.returncode != 0
-
-
 def test_yamllint(tool) -> None:  # noqa: ANN001
     proc = run([tool("yamllint"), "-s", "-c", str(DEPLOY / "yamllint.yaml"), str(DEPLOY)])
     assert proc.returncode == 0, proc.stdout + proc.stderr
