@@ -1,4 +1,4 @@
-"""Fixtures for the scene-pipeline tests: the real INTERACTION / AV2 data (skipped when absent)."""
+"""Fixtures for the scene-pipeline tests: the real INTERACTION / AV2 data (an error, not a skip, when absent)."""
 
 from __future__ import annotations
 
