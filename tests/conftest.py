@@ -10,19 +10,19 @@ import pytest
 
 from model.data.interaction import default_data_root
 
-# tests/ports.py, importable as `ports` from every test (import-mode=importlib puts no test folder on sys.path)
-_spec = importlib.util.spec_from_file_location("ports", Path(__file__).with_name("ports.py"))
-sys.modules["ports"] = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(sys.modules["ports"])
+# tests/helpers.py, importable as `helpers` from every test (import-mode=importlib puts no test folder on sys.path)
+_spec = importlib.util.spec_from_file_location("helpers", Path(__file__).with_name("helpers.py"))
+sys.modules["helpers"] = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(sys.modules["helpers"])
+SMALL_RECORDING = sys.modules["helpers"].SMALL_RECORDING
 
-SMALL_RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
 
 
 @pytest.fixture(scope="session")
 def data_root() -> Path:
     root = default_data_root()
-    if not root.is_dir():
-        raise RuntimeError(f"real data not found at {root}; set SREFINER_DATA_ROOT")
+    if not (root / "recorded_trackfiles").is_dir():
+        raise RuntimeError(f"INTERACTION data not found at {root}; set SREFINER_DATA_ROOT")
     return root
 
 

@@ -5,18 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from helpers import SMALL_RECORDING
 
 from model.data.interaction import default_data_root
-
-SMALL_RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
-
-
-@pytest.fixture(scope="session")
-def data_root() -> Path:
-    root = default_data_root()
-    if not (root / "recorded_trackfiles").is_dir():
-        raise RuntimeError(f"INTERACTION data not found at {root}; set SREFINER_DATA_ROOT")
-    return root
 
 
 @pytest.fixture(scope="session")

@@ -2,16 +2,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import SMALL_RECORDING  # cached by conftest.small_cache
 
 from model.data import cache
 from model.data import interaction as ia
 from model.data.dataset import SceneDataset, iter_batches
 from model.data.errors import DataError
 from model.io_spec import FUT_STEPS, HIST_STEPS, LANE_ATTR_DIM, LANE_POINTS
-
-SMALL_RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"  # cached by conftest.small_cache
-
-
 
 
 def test_cache_round_trip_equals_direct_build(data_root: Path, small_cache: Path) -> None:

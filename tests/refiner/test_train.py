@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from ports import free_port
+from helpers import free_port
 
 from model.data.dataset import SceneDataset
 from model.refiner.config import RefinerConfig, TrainConfig

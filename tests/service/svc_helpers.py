@@ -14,7 +14,7 @@ import urllib.request
 
 import grpc
 import numpy as np
-from ports import free_port  # noqa: F401 - re-exported for the service tests
+from helpers import free_port  # noqa: F401 - re-exported for the service tests
 from prometheus_client import REGISTRY
 
 from model import io_spec
