@@ -6,6 +6,7 @@ import torch
 from torch import Tensor, nn
 
 from model.nn.embedding import MLP as SharedMLP
+from model.nn.geometry import rotate, rotate_inv, rotation
 from model.nn.select import smallest_k
 
 
@@ -14,22 +15,14 @@ def MLP(d_in: int, d_hidden: int, d_out: int) -> nn.Sequential:  # noqa: N802 (r
     return SharedMLP((d_in, d_hidden, d_out))
 
 
-def rotation(theta: Tensor) -> tuple[Tensor, Tensor]:
-    return torch.cos(theta), torch.sin(theta)
-
-
 def to_local(xy: Tensor, pose: Tensor) -> Tensor:
     """Points (..., 2) in the scene frame -> frame of `pose` (..., 3) = (x, y, heading), broadcastable."""
-    c, s = rotation(pose[..., 2])
-    dx, dy = xy[..., 0] - pose[..., 0], xy[..., 1] - pose[..., 1]
-    return torch.stack([c * dx + s * dy, -s * dx + c * dy], dim=-1)
+    return rotate_inv(xy - pose[..., :2], rotation(pose[..., 2]))
 
 
 def to_scene(xy: Tensor, pose: Tensor) -> Tensor:
     """Inverse of `to_local`."""
-    c, s = rotation(pose[..., 2])
-    x, y = xy[..., 0], xy[..., 1]
-    return torch.stack([c * x - s * y + pose[..., 0], s * x + c * y + pose[..., 1]], dim=-1)
+    return rotate(xy, rotation(pose[..., 2])) + pose[..., :2]
 
 
 def rel_pose_features(ref: Tensor, other: Tensor) -> Tensor:
