@@ -94,7 +94,7 @@ def end_pose(local: Tensor, min_move: float = 0.5) -> Tensor:
     return torch.cat([end, torch.where(moving, heading, torch.zeros_like(heading)).unsqueeze(-1)], dim=-1)
 
 
-class RefineStage(nn.Module):
+class EndpointStage(nn.Module):
     """Second pass (QCNet-style proposal -> refinement): each world's proposal is encoded, attends to the top-k
     lanes around its own end point and to the other agents of its world, and adds an offset to the proposal.
 
@@ -157,7 +157,7 @@ class BaselineForecaster(nn.Module):
         self.dec_agent = nn.ModuleList(Block(d, cfg.heads, cfg.dropout) for _ in range(cfg.dec_layers))
         self.head = MLP(d, 2 * d, io_spec.FUT_STEPS * 2)
         self.score = MLP(d, d, 1)
-        self.refine = RefineStage(cfg) if cfg.refine_stage else None
+        self.refine = EndpointStage(cfg) if cfg.refine_stage else None  # "refine" = its state-dict prefix
 
     def _lane_context(self, pose: Tensor, lanes: Tensor, lane_attr: Tensor, lane_mask: Tensor):
         """Top-k nearest lanes per agent plus a learned null lane: keys (B, A, k+1, D), mask (B, A, k+1);
