@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from model import paths
+
 AGENT_COUNTS = (8, 10, 16, 32, 64)
 TYPICAL_AGENTS = 10  # the "10-agent scene"
 BATCH_OF = 8
@@ -277,16 +279,16 @@ def matmul_efficiency(path: Path, f: dict[str, np.ndarray]) -> dict[str, Any]:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("bench", help="in-process refiner latency: eager torch vs onnxruntime")
-    p.add_argument("--model-dir", default="artifacts", help="refiner.onnx and baseline.onnx (input modes)")
+    p.add_argument("--model-dir", default=str(paths.ARTIFACTS), help="refiner.onnx and baseline.onnx (input modes)")
     p.add_argument("--refiner-ckpt", help="checkpoint for the eager torch numbers (needs torch)")
     p.add_argument("--data-root", help="INTERACTION root (default $SREFINER_DATA_ROOT)")
     p.add_argument("--recording", default="DR_USA_Intersection_EP0/vehicle_tracks_000",
                    help="the scene tiled to each agent count (the README's bench figures use this default)")
-    p.add_argument("--cache-dir", default=".cache/scenes")
+    p.add_argument("--cache-dir", default=str(paths.SCENE_CACHE))
     p.add_argument("--scenes", type=int, default=32)
     p.add_argument("--batch", type=int, default=32, help="scenes per batched run")
     p.add_argument("--iters", type=int, default=100)
-    p.add_argument("--previous", default="artifacts/bench/refiner_before_lean.onnx",
+    p.add_argument("--previous", default=str(paths.ARTIFACTS / "bench" / "refiner_before_lean.onnx"),
                    help="an earlier refiner.onnx timed against this one in the same run (default: the shipped "
                         "refiner's graph before the lean rewrite; skipped when the file is missing)")
     p.add_argument("--report", help="write the JSON report here")

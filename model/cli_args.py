@@ -6,14 +6,14 @@ import argparse
 import json
 from pathlib import Path
 
-DEFAULT_CACHE = Path(".cache/scenes")
+from model import paths
 
 
 def add_data_args(p: argparse.ArgumentParser) -> None:
     from model.data.interaction import default_data_root
 
     p.add_argument("--data-root", type=Path, default=default_data_root(), help="INTERACTION layout root")
-    p.add_argument("--cache-dir", type=Path, default=DEFAULT_CACHE, help="scene cache (built when missing)")
+    p.add_argument("--cache-dir", type=Path, default=paths.SCENE_CACHE, help="scene cache (built when missing)")
 
 
 def parse_settings(items: list[str], flag: str = "--set") -> dict[str, object]:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from model import io_spec
+from model import io_spec, paths
 from model.cli_args import parse_settings
 from model.io_spec import ModelContract, sha256_file
 
@@ -212,6 +212,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--refiner-override", action="append", default=[], metavar="KEY=JSON",
                    help="inference-time change of the refiner (model.refiner.network.INFERENCE_OVERRIDES), e.g. "
                         "topology=full_static: the topology computed once, measured in README 'Fast refinement'")
-    p.add_argument("--out", default="artifacts", help="output directory (default: artifacts/)")
+    p.add_argument("--out", default=str(paths.ARTIFACTS), help="output directory (default: artifacts/)")
     p.add_argument("--atol", type=float, default=1e-3, help="max allowed onnxruntime-vs-torch abs error (m)")
     p.set_defaults(func=run)

@@ -15,9 +15,11 @@ from typing import Any
 
 import numpy as np
 
+from model import paths
+
 
 def load_scenes(
-    data_root: str | None, recording: str | None, count: int, cache_dir: str = ".cache/scenes"
+    data_root: str | None, recording: str | None, count: int, cache_dir: str = str(paths.SCENE_CACHE)
 ) -> list[Any]:
     """The first `count` scenes of one recording as `model.data.scene.Scene` (scene frame). Without a
     recording: the first validation recording under `data_root`, else the first recording it holds."""
@@ -137,9 +139,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         )
         p.add_argument("--recording", help="LOCATION/vehicle_tracks_NNN (default: the first validation recording "
                        "under --data-root, else its first recording)")
-        p.add_argument("--cache-dir", default=".cache/scenes")
+        p.add_argument("--cache-dir", default=str(paths.SCENE_CACHE))
         p.add_argument("--scenes", type=int, default=16)
-        p.add_argument("--model-dir", default="artifacts", help="baseline ONNX for Refine's input modes")
+        p.add_argument("--model-dir", default=str(paths.ARTIFACTS), help="baseline ONNX for Refine's input modes")
         p.add_argument("--timeout-s", type=float, default=10.0)
         p.add_argument("--tls-ca", help="CA bundle: enables TLS")
         p.add_argument("--tls-cert", help="client certificate (mTLS)")

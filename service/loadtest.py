@@ -24,7 +24,7 @@ from typing import Any
 import grpc
 import numpy as np
 
-from model import io_spec
+from model import io_spec, paths
 from service._proto import refiner_pb2 as pb
 from service.client import CODE_NAMES, channel_options
 
@@ -295,9 +295,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--data-root", help="INTERACTION root (default $SREFINER_DATA_ROOT or ../shared/data/interaction)"
     )
     p.add_argument("--recording", help="default: the first validation recording under --data-root, else its first")
-    p.add_argument("--cache-dir", default=".cache/scenes")
+    p.add_argument("--cache-dir", default=str(paths.SCENE_CACHE))
     p.add_argument("--num-scenes", type=int, default=64, help="distinct real scenes to cycle through")
-    p.add_argument("--model-dir", default="artifacts", help="baseline ONNX producing the input modes")
+    p.add_argument("--model-dir", default=str(paths.ARTIFACTS), help="baseline ONNX producing the input modes")
     p.add_argument("--synthetic", action="store_true", help="synthetic scenes instead of real ones")
     p.add_argument("--concurrency", type=int, default=8)
     p.add_argument("--duration", type=float, default=10.0, help="seconds (bounded)")

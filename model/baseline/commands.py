@@ -7,6 +7,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+from model import paths
 from model.cli_args import add_data_args, take
 
 
@@ -27,8 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     q = sub.add_parser("predict-cache", help="cache the baseline's K joint modes for every scene of both splits")
     add_data_args(q)
-    q.add_argument("--checkpoint", type=Path, default=Path("artifacts/baseline.pt"))
-    q.add_argument("--pred-dir", type=Path, default=Path(".cache/predictions/baseline"))
+    q.add_argument("--checkpoint", type=Path, default=paths.BASELINE_CHECKPOINT)
+    q.add_argument("--pred-dir", type=Path, default=paths.BASELINE_PREDICTIONS)
     q.add_argument("--threads", type=int, default=2)
     q.add_argument("--embeddings", action="store_true",
                    help="also store each (agent, mode)'s decoder embedding (float16; the embedding-aware refiner)")

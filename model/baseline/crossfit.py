@@ -24,6 +24,8 @@ from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
 
+from model import paths
+
 
 def location(recording: str) -> str:
     """"DR_USA_Roundabout_FT/vehicle_tracks_000" -> "DR_USA_Roundabout_FT"."""
@@ -65,7 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_train_args(p)
     p.add_argument("--folds", type=int, default=2, help="k >= 2 (every location in every fold needs k <= 3 here)")
     p.add_argument("--out", type=Path, default=Path("runs/crossfit"), help="one fold_F/ run folder per fold")
-    p.add_argument("--pred-dir", type=Path, default=Path(".cache/predictions/oof"),
+    p.add_argument("--pred-dir", type=Path, default=paths.OOF_PREDICTIONS,
                    help="out-of-fold prediction files (+ the shipped baseline's on validation)")
     p.add_argument("--fold", type=int, default=None,
                    help="run only this fold (folds can run in parallel processes); the summary and the validation "
@@ -73,7 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--from-checkpoints", type=Path, default=None, metavar="DIR",
                    help="no training: fold F's modes come from DIR/fold_F.pt (e.g. artifacts/crossfit, the fold "
                         "baselines this project's refiner was trained on) with the folds of DIR/folds.json")
-    p.add_argument("--val-checkpoint", type=Path, default=Path("artifacts/baseline.pt"),
+    p.add_argument("--val-checkpoint", type=Path, default=paths.BASELINE_CHECKPOINT,
                    help="the baseline whose modes the validation recordings get (the one that is served)")
     p.set_defaults(func=crossfit_main)
 

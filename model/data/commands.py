@@ -8,9 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from model import paths
 from model.data.interaction import default_data_root
-
-DEFAULT_CACHE = Path(".cache/scenes")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,7 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ):
         p = sub.add_parser(name, help=helptext)
         p.add_argument("--data-root", type=Path, default=default_data_root())
-        p.add_argument("--cache-dir", type=Path, default=DEFAULT_CACHE)
+        p.add_argument("--cache-dir", type=Path, default=paths.SCENE_CACHE)
         p.add_argument("--workers", type=int, default=2)
         p.set_defaults(func=func)
 

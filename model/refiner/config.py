@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal
 
-from model import io_spec
+from model import io_spec, paths
 
 Topology = Literal["none", "braid", "softbraid_tt", "full_static", "full"]
 TOPOLOGIES: tuple[Topology, ...] = ("none", "braid", "softbraid_tt", "full_static", "full")
@@ -68,8 +68,8 @@ class TrainConfig:
     """Training run: data locations, optimisation and bookkeeping."""
 
     model: RefinerConfig = field(default_factory=RefinerConfig)
-    cache_dir: str = ".cache/scenes"
-    pred_dir: str = ".cache/predictions/baseline"
+    cache_dir: str = str(paths.SCENE_CACHE)
+    pred_dir: str = str(paths.BASELINE_PREDICTIONS)
     out_dir: str = "runs/refiner"
     split: str = ""  # optional path to a split JSON; empty = model.data.split defaults
     epochs: int = 64

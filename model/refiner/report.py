@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from model import paths
 from model.cli_args import add_data_args, parse_settings
 
 
@@ -26,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--runs", type=Path, nargs="+", required=True, help="run directories with best.pt")
     p.add_argument("--checkpoint", choices=("best", "last"), default="best",
                    help="best.pt (best validation epoch) or last.pt (every run after the same number of epochs)")
-    p.add_argument("--pred-dir", type=Path, default=Path(".cache/predictions/baseline"))
+    p.add_argument("--pred-dir", type=Path, default=paths.BASELINE_PREDICTIONS)
     p.add_argument("--forecaster", choices=("baseline", "physics"), default="baseline",
                    help="input modes: cached baseline predictions or the physics reference")
     p.add_argument("--no-history", action="store_true",
