@@ -278,11 +278,12 @@ class MicroBatcher:
             left = math.inf if job.deadline is None else job.deadline - now
             need = self.cost.seconds(job.size.slots) if fresh else 0.0
             if left <= 0 or left < need:
-                m.REJECTIONS.labels("deadline").inc()
                 why = "deadline expired while queued" if left <= 0 else (
                     f"{left * 1e3:.1f} ms left < estimated {need * 1e3:.1f} ms"
+                )  # counted by the servicer, once per request like every rejection
+                job.future.set_exception(
+                    ServiceError(grpc.StatusCode.DEADLINE_EXCEEDED, f"{why}; not run", "deadline")
                 )
-                job.future.set_exception(ServiceError(grpc.StatusCode.DEADLINE_EXCEEDED, f"{why}; not run"))
             else:
                 m.QUEUE_TIME.labels(self.name).observe(now - job.enqueued)
                 keep.append(job)
