@@ -34,7 +34,7 @@ class RefinerConfig:
     tl_radius: float = io_spec.TL_RADIUS
     lane_topk: int = io_spec.LANE_TOPK
     braid_eps: float = io_spec.BRAID_EPS
-    preselect_stride: int = 10  # waypoint subsampling for the cheap lane pre-selection
+    preselect_stride: int = 10  # waypoint subsampling for the lane pre-selection; 0 = from the present position
     tl_search_stride: int = 1  # closest step to each lane: 1 = every step, s = coarse grid then +-(s-1) steps
     num_freqs: int = 6
     shared_iterations: bool = True  # one attention stack for all iterations (as the official code)

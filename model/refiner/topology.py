@@ -252,14 +252,18 @@ def traj_lane(
     Args:
         kin: (B, A, K, T, 6) scene-frame positions, velocities, accelerations (`kinematics`);
         origin (B, A, 2); rot (B, A, 2, 2); lanes: the scene's `lane_table`; k lanes per trajectory,
-        pre-selected on every `stride`-th waypoint; search_stride: `closest_steps`.
+        pre-selected on every `stride`-th waypoint (0: from the present position); search_stride: `closest_steps`.
 
     Returns:
         lambda(i <- k) = [v_i, a_i at t_ik, d_ik, cos/sin theta_ik] in frame i, where t_ik is the step
         whose waypoint C_ik is closest to lane k and theta_ik the direction from C_ik to the lane.
     """
     traj = kin[..., :2]
-    idx = preselect_lanes(traj, lanes.points, lanes.mask, k, stride)
+    if stride > 0:
+        idx = preselect_lanes(traj, lanes.points, lanes.mask, k, stride)
+    else:  # from each agent's present position, the same lanes for all its modes
+        present = origin[:, :, None, None].expand(-1, -1, traj.shape[2], 1, -1)
+        idx = preselect_lanes(present, lanes.points, lanes.mask, k, 1)
     chosen = select_lanes(lanes, idx)
     sel = chosen.points  # (B, A, K, M, P, 2)
     # t_ik from waypoint-to-lane-point distances, then the exact point-to-polyline distance for that waypoint only

@@ -145,3 +145,20 @@ def test_coarse_closest_step_search_finds_the_exact_step_of_a_single_minimum(sea
     exact = topo.closest_steps(traj, sel, 1)
     assert exact[0, 0, 0].tolist() == [14, 29, 0, 6]  # waypoint t is at y = t + 1
     torch.testing.assert_close(topo.closest_steps(traj, sel, search_stride), exact, rtol=0, atol=0)
+
+
+def test_present_pose_preselection_gives_every_mode_of_an_agent_the_same_lanes():
+    """preselect_stride=0: lanes nearest the present position, shared by the agent's modes (two modes heading
+    to different lanes still read the same ones)."""
+    east, north = _line((0.0, 0.0), (1.0, 0.0)), _line((0.0, 0.0), (0.0, 1.0))
+    traj = torch.stack([east, north])[None, None]  # (1, A=1, K=2, T, 2)
+    xs = torch.linspace(-5.0, 5.0, 10)
+    lanes = torch.stack([torch.stack([xs + 30.0, torch.full_like(xs, 1.0)], -1),  # ahead of mode 0
+                         torch.stack([torch.full_like(xs, 1.0), xs + 30.0], -1),  # ahead of mode 1
+                         torch.stack([xs, torch.full_like(xs, -2.0)], -1)])[None]  # at the present position
+    kin = topo.kinematics(traj, torch.zeros(1, 1, 2), DT)
+    table = _table(lanes, torch.ones(1, 3, dtype=torch.bool))
+    rot = rotation(torch.zeros(1, 1))
+    per_mode = topo.traj_lane(kin, torch.zeros(1, 1, 2), rot, table, 1, 5).idx[0, 0, :, 0]
+    present = topo.traj_lane(kin, torch.zeros(1, 1, 2), rot, table, 1, 0).idx[0, 0, :, 0]
+    assert per_mode.tolist() != [2, 2] and present.tolist() == [2, 2]
