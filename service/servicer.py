@@ -126,15 +126,13 @@ class RefinerServicer:
     async def GetModelInfo(
         self, request: pb.GetModelInfoRequest, context: grpc.aio.ServicerContext
     ) -> pb.GetModelInfoResponse:
+        return await self._handle("GetModelInfo", request, context)
+
+    def _model_info(self, context: grpc.aio.ServicerContext) -> pb.GetModelInfoResponse:
         eng = self.state.engine
-        if not allowed(context, self.state.client_allow):
-            m.REQUESTS.labels("GetModelInfo", "PERMISSION_DENIED").inc()
-            m.REJECTIONS.labels("permission_denied").inc()
-            await context.abort(grpc.StatusCode.PERMISSION_DENIED, "client certificate identity not allowed")
+        self._check_caller(context)
         if eng is None:
-            m.REQUESTS.labels("GetModelInfo", "UNAVAILABLE").inc()
-            await context.abort(grpc.StatusCode.UNAVAILABLE, "models not loaded yet")
-        m.REQUESTS.labels("GetModelInfo", "OK").inc()
+            raise ServiceError(grpc.StatusCode.UNAVAILABLE, "models not loaded yet")
         return pb.GetModelInfoResponse(
             history_steps=io_spec.HIST_STEPS,
             future_steps=io_spec.FUT_STEPS,
@@ -186,12 +184,17 @@ class RefinerServicer:
             for n in agents:
                 m.SCENE_LATENCY.labels(method, m.agent_bucket(n)).observe(elapsed * n / total)
 
-    async def _serve(self, method: str, request, context):  # noqa: ANN001
-        st = self.state
-        if not allowed(context, st.client_allow):
+    def _check_caller(self, context: grpc.aio.ServicerContext) -> None:
+        if not allowed(context, self.state.client_allow):
             raise ServiceError(
                 grpc.StatusCode.PERMISSION_DENIED, "client certificate identity not allowed", "permission_denied"
             )
+
+    async def _serve(self, method: str, request, context):  # noqa: ANN001
+        st = self.state
+        if method == "GetModelInfo":
+            return self._model_info(context), []
+        self._check_caller(context)
         if not st.accepting or st.engine is None:
             raise ServiceError(grpc.StatusCode.UNAVAILABLE, "not ready (loading, warming up or draining)")
         if isinstance(request, Unparsable):
