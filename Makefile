@@ -32,8 +32,9 @@ test: install cpp
 test-unit: install  # the suite without the integration tests (data-wide, multi-process, C++, Prometheus)
 	$(BIN)/python -m pytest -q tests -m "not integration"
 
-lint: install
+lint: install  # mypy --strict covers the tensor contract so far (service/: 79 errors to fix, issue 11)
 	$(BIN)/ruff check model service tests scripts
+	$(BIN)/python -m mypy --strict model/io_spec.py
 
 serve: install
 	$(BIN)/srefiner serve --host 127.0.0.1 --port 50051 --metrics-port 9464
