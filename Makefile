@@ -32,9 +32,14 @@ test: install cpp
 test-unit: install  # the suite without the integration tests (data-wide, multi-process, C++, Prometheus)
 	$(BIN)/python -m pytest -q tests -m "not integration"
 
-lint: install  # mypy --strict covers the tensor contract so far (service/: 79 errors to fix, issue 11)
+# mypy --strict: the tensor contract and the serving core (the client tools client.py, client_cli.py, fuzz.py and
+# loadtest.py are not clean yet)
+MYPY_STRICT := model/io_spec.py $(addprefix service/,__init__.py __main__.py auth.py batcher.py cli.py codec.py \
+	config.py cost.py engine.py errors.py metrics.py pipeline.py server.py servicer.py)
+
+lint: install
 	$(BIN)/ruff check model service tests scripts
-	$(BIN)/python -m mypy --strict model/io_spec.py
+	$(BIN)/python -m mypy --strict $(MYPY_STRICT)
 
 serve: install
 	$(BIN)/srefiner serve --host 127.0.0.1 --port 50051 --metrics-port 9464

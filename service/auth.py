@@ -62,7 +62,7 @@ def _deny(code: grpc.StatusCode, message: str) -> grpc.RpcMethodHandler:
     return grpc.unary_unary_rpc_method_handler(abort)
 
 
-class TokenInterceptor(grpc.aio.ServerInterceptor):
+class TokenInterceptor(grpc.aio.ServerInterceptor):  # type: ignore[misc]  # grpc ships no type stubs
     """UNAUTHENTICATED for every call but health without a valid bearer token (before the handler runs)."""
 
     def __init__(self, check: TokenCheck) -> None:

@@ -126,7 +126,9 @@ def check_probs(values: Sequence[float], field: str) -> None:
         raise Invalid([(f"{field}[{_first_bad(~ok)}]", "must be a finite probability in [0, 1]")])
 
 
-def _agents(scene: pb.Scene, path: str, need_modes: bool, need_history: bool) -> tuple[np.ndarray, ...]:
+def _agents(
+    scene: pb.Scene, path: str, need_modes: bool, need_history: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
     agents = scene.agents
     n = len(agents)
     if n == 0:
@@ -220,7 +222,7 @@ def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
     pts = np.fromiter(
         itertools.chain.from_iterable(ln.points_xy for ln in lanes), np.float32, count=int(counts.sum())
     ).reshape(-1, 2)
-    fin = np.isfinite(pts).all(1) & (np.abs(pts) <= MAX_ABS_COORD).all(1)
+    fin = np.asarray(np.isfinite(pts).all(1) & (np.abs(pts) <= MAX_ABS_COORD).all(1))
     if not fin.all():
         lane_of = np.repeat(np.arange(len(lanes)), counts // 2)
         raise Invalid([(f"{path}.lanes[{lane_of[_first_bad(~fin)]}].points_xy", "non-finite or huge value")])

@@ -74,7 +74,8 @@ class OnnxModel:
         self._out = [t.name for t in contract.outputs]
 
     def run(self, feeds: dict[str, np.ndarray]) -> list[np.ndarray]:
-        return self.session.run(self._out, {k: feeds[k] for k in self._in})
+        outs: list[np.ndarray] = self.session.run(self._out, {k: feeds[k] for k in self._in})
+        return outs
 
 
 @dataclass

@@ -38,13 +38,15 @@ def _finite_per_scene(model: str, x: np.ndarray, agent_mask: np.ndarray) -> np.n
     bad_scene = bad.any(-1)
     if bad_scene.any():
         m.NONFINITE.labels(model).inc(int(bad_scene.sum()))
-    return ~bad_scene
+    finite: np.ndarray = ~bad_scene
+    return finite
 
 
 def _softmax(logits: np.ndarray) -> np.ndarray:
     z = logits - logits.max(-1, keepdims=True)
     e = np.exp(z)
-    return e / e.sum(-1, keepdims=True)
+    probs: np.ndarray = e / e.sum(-1, keepdims=True)
+    return probs
 
 
 def refine_batch(engine: Engine, scenes: Sequence[SceneArrays]) -> list[SceneOutput]:

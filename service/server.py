@@ -42,6 +42,7 @@ STATUS_FLUSH_S = 0.2  # between refusing new work and stopping the server
 
 
 def _credentials(cfg: ServiceConfig) -> grpc.ServerCredentials:
+    assert cfg.tls_key is not None and cfg.tls_cert is not None  # ServiceConfig checks that they come together
     key, cert = Path(cfg.tls_key).read_bytes(), Path(cfg.tls_cert).read_bytes()
     ca = Path(cfg.tls_client_ca).read_bytes() if cfg.tls_client_ca else None
     return grpc.ssl_server_credentials(

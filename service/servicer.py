@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import grpc
 import onnxruntime as ort
@@ -116,17 +116,17 @@ class RefinerServicer:
         self.state = state
 
     async def Refine(self, request: pb.RefineRequest, context: grpc.aio.ServicerContext) -> pb.RefineResponse:
-        return await self._handle("Refine", request, context)
+        return cast(pb.RefineResponse, await self._handle("Refine", request, context))
 
     async def Predict(
         self, request: pb.PredictRequest, context: grpc.aio.ServicerContext
     ) -> pb.PredictResponse:
-        return await self._handle("Predict", request, context)
+        return cast(pb.PredictResponse, await self._handle("Predict", request, context))
 
     async def GetModelInfo(
         self, request: pb.GetModelInfoRequest, context: grpc.aio.ServicerContext
     ) -> pb.GetModelInfoResponse:
-        return await self._handle("GetModelInfo", request, context)
+        return cast(pb.GetModelInfoResponse, await self._handle("GetModelInfo", request, context))
 
     def _model_info(self, context: grpc.aio.ServicerContext) -> pb.GetModelInfoResponse:
         eng = self.state.engine
@@ -155,7 +155,8 @@ class RefinerServicer:
             onnxruntime_version=ort.__version__,
         )
 
-    async def _handle(self, method: str, request, context: grpc.aio.ServicerContext):  # noqa: ANN001
+    async def _handle(self, method: str, request: Any, context: grpc.aio.ServicerContext) -> Any:
+        """Run one RPC: domain errors (ServiceError) become status codes and are counted here, for every method."""
         t0 = time.monotonic()
         code = grpc.StatusCode.OK
         agents: list[int] = []
@@ -190,7 +191,10 @@ class RefinerServicer:
                 grpc.StatusCode.PERMISSION_DENIED, "client certificate identity not allowed", "permission_denied"
             )
 
-    async def _serve(self, method: str, request, context):  # noqa: ANN001
+    async def _serve(
+        self, method: str, request: Any, context: grpc.aio.ServicerContext
+    ) -> tuple[Any, list[int]]:
+        """(response, agents per served scene)."""
         st = self.state
         if method == "GetModelInfo":
             return self._model_info(context), []
@@ -231,7 +235,7 @@ def _too_large(message: str) -> ServiceError:
     return ServiceError(grpc.StatusCode.INVALID_ARGUMENT, message, "too_large")
 
 
-def _check_request_size(request) -> None:  # noqa: ANN001
+def _check_request_size(request: Any) -> None:
     """Scene count and total agents, from the parsed message alone (before decoding)."""
     n = len(request.scenes)
     if n == 0:
@@ -255,7 +259,7 @@ def _check_pairs(valid: Sequence[codec.SceneArrays]) -> None:
 
 
 def _decode_all(
-    request, results: list[pb.SceneResult], refine: bool  # noqa: ANN001
+    request: Any, results: list[pb.SceneResult], refine: bool
 ) -> tuple[list[codec.SceneArrays], list[int]]:
     """Decode every scene; invalid ones get their INVALID_ARGUMENT status in `results` (request order)."""
     valid: list[codec.SceneArrays] = []
