@@ -150,16 +150,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _batched(sess: Any, names: list[str], feeds: list[dict[str, np.ndarray]], b: int, iters: int) -> dict:
-    a = max(f["pose"].shape[1] for f in feeds[:b])
-    lanes = max(f["lanes"].shape[1] for f in feeds[:b])
-    batch = {}
-    for k in names:
-        width = lanes if k.startswith("lane") else a
-        parts = [
-            np.pad(f[k][0], [(0, width - f[k].shape[1])] + [(0, 0)] * (f[k].ndim - 2)) for f in feeds[:b]
-        ]
-        batch[k] = np.stack(parts)
-    t = _timeit(lambda: sess.run(None, {k: batch[k] for k in names}), max(3, iters // 5))
+    batch = _pad_batch(feeds[:b], names)
+    t = _timeit(lambda: sess.run(None, batch), max(3, iters // 5))
     return {"scenes_per_run": len(feeds[:b]), **t, "scenes_per_s": len(feeds[:b]) / (t["mean_ms"] / 1e3)}
 
 

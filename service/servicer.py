@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Coroutine, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from typing import Any, cast
@@ -116,19 +116,20 @@ class RefinerServicer:
         self.state = state
 
     async def Refine(self, request: pb.RefineRequest, context: grpc.aio.ServicerContext) -> pb.RefineResponse:
-        return cast(pb.RefineResponse, await self._handle("Refine", request, context))
+        return cast(pb.RefineResponse, await self._handle("Refine", context, self._scenes("Refine", request, context)))
 
     async def Predict(
         self, request: pb.PredictRequest, context: grpc.aio.ServicerContext
     ) -> pb.PredictResponse:
-        return cast(pb.PredictResponse, await self._handle("Predict", request, context))
+        response = await self._handle("Predict", context, self._scenes("Predict", request, context))
+        return cast(pb.PredictResponse, response)
 
     async def GetModelInfo(
         self, request: pb.GetModelInfoRequest, context: grpc.aio.ServicerContext
     ) -> pb.GetModelInfoResponse:
-        return cast(pb.GetModelInfoResponse, await self._handle("GetModelInfo", request, context))
+        return cast(pb.GetModelInfoResponse, await self._handle("GetModelInfo", context, self._model_info(context)))
 
-    def _model_info(self, context: grpc.aio.ServicerContext) -> pb.GetModelInfoResponse:
+    async def _model_info(self, context: grpc.aio.ServicerContext) -> tuple[pb.GetModelInfoResponse, list[int]]:
         eng = self.state.engine
         self._check_caller(context)
         if eng is None:
@@ -153,10 +154,13 @@ class RefinerServicer:
             baseline=_version(eng.baseline.meta),
             refiner=_version(eng.refiner.meta),
             onnxruntime_version=ort.__version__,
-        )
+        ), []
 
-    async def _handle(self, method: str, request: Any, context: grpc.aio.ServicerContext) -> Any:
-        """Run one RPC: domain errors (ServiceError) become status codes and are counted here, for every method."""
+    async def _handle(
+        self, method: str, context: grpc.aio.ServicerContext, serve: Coroutine[Any, Any, tuple[Any, list[int]]]
+    ) -> Any:
+        """Run one RPC's `serve` (-> response, agents per served scene): domain errors (ServiceError) become status
+        codes and are counted here, for every method."""
         t0 = time.monotonic()
         code = grpc.StatusCode.OK
         agents: list[int] = []
@@ -164,7 +168,7 @@ class RefinerServicer:
         deadline = None if left is None else t0 + left
         self.state.enter()
         try:
-            response, agents = await self._serve(method, request, context)
+            response, agents = await serve
             return response
         except ServiceError as e:
             code = e.code
@@ -191,13 +195,11 @@ class RefinerServicer:
                 grpc.StatusCode.PERMISSION_DENIED, "client certificate identity not allowed", "permission_denied"
             )
 
-    async def _serve(
+    async def _scenes(
         self, method: str, request: Any, context: grpc.aio.ServicerContext
     ) -> tuple[Any, list[int]]:
-        """(response, agents per served scene)."""
+        """Refine / Predict: (response, agents per served scene)."""
         st = self.state
-        if method == "GetModelInfo":
-            return self._model_info(context), []
         self._check_caller(context)
         if not st.accepting or st.engine is None:
             raise ServiceError(grpc.StatusCode.UNAVAILABLE, "not ready (loading, warming up or draining)")

@@ -19,15 +19,15 @@ def cache_predictions(args: argparse.Namespace) -> None:
     from model.data.split import all_recordings
 
     torch.set_num_threads(args.threads)
-    predict_recordings(args.checkpoint, all_recordings(args.data_root), args, args.pred_dir)
+    predict_recordings(args.checkpoint, all_recordings(args.data_root), args, args.pred_dir, args.embeddings)
 
 
 @torch.no_grad()
 def predict_recordings(
-    checkpoint: Path, recordings: list[str], args: argparse.Namespace, pred_dir: Path
+    checkpoint: Path, recordings: list[str], args: argparse.Namespace, pred_dir: Path, embeddings: bool = False
 ) -> dict[str, float]:
     """Write `pred_dir/<recording>.npz` with the K joint modes of `checkpoint` for every scene of `recordings`
-    (and its per-mode embeddings with `args.embeddings`).
+    (and its per-mode embeddings with `embeddings`).
 
     Returns the minJoint* metrics of those modes over all the scenes.
     """
@@ -39,7 +39,7 @@ def predict_recordings(
     for rec in tqdm(recordings, desc="predict-cache", unit="rec"):
         ds = SceneDataset(args.cache_dir, [rec], data_root=args.data_root)
         out: list[np.ndarray] = []
-        embeds: list[np.ndarray] = []
+        embeds: list[np.ndarray] | None = [] if embeddings else None
         windows = [ds.scene_id(j)[1] for j in range(len(ds))]
         for i in range(0, len(ds), 64):
             scenes = [ds[j] for j in range(i, min(i + 64, len(ds)))]
@@ -47,6 +47,7 @@ def predict_recordings(
             modes, _, emb = run_model(model, batch, with_embeddings=True)
             score_batch(acc, modes.numpy(), batch)
             out.extend(modes[b, : s.num_agents].numpy() for b, s in enumerate(scenes))
-            embeds.extend(emb[b, : s.num_agents].numpy() for b, s in enumerate(scenes))
-        save_predictions(pred_dir, rec, out, windows, embeds if getattr(args, "embeddings", False) else None)
+            if embeds is not None:
+                embeds.extend(emb[b, : s.num_agents].numpy() for b, s in enumerate(scenes))
+        save_predictions(pred_dir, rec, out, windows, embeds)
     return acc.result()

@@ -83,11 +83,13 @@ class Predictions:
     def __contains__(self, key: tuple[str, int]) -> bool:
         return key in self._row
 
-    def scene(self, recording: str, window: int) -> np.ndarray:
-        """(A, K, T, 2) float32 modes of one scene."""
+    def scene(self, recording: str, window: int, key: str = "modes") -> np.ndarray:
+        """(A, K, T, 2) float32 modes of one scene (or its (A, K, E) float16 `embeds`)."""
         a = self._recs[recording]
+        if key not in a:  # only `embeds` is optional
+            raise ValueError(f"predictions of {recording} have no embeddings (run predict-cache --embeddings)")
         s = self._row[(recording, window)]
-        return a["modes"][int(a["offsets"][s]) : int(a["offsets"][s + 1])]
+        return a[key][int(a["offsets"][s]) : int(a["offsets"][s + 1])]
 
     def batch(self, scene_ids: Sequence[tuple[str, int]], num_agents: int) -> np.ndarray:
         """(B, num_agents, K, T, 2) zero-padded modes of the scenes of one collated batch."""
@@ -95,14 +97,7 @@ class Predictions:
 
     def embeds(self, scene_ids: Sequence[tuple[str, int]], num_agents: int) -> np.ndarray:
         """(B, num_agents, K, E) float32 zero-padded per-mode embeddings (files written with `embeds`)."""
-        rows = []
-        for r, w in scene_ids:
-            a = self._recs[r]
-            if "embeds" not in a:
-                raise ValueError(f"predictions of {r} have no embeddings (run predict-cache --embeddings)")
-            s = self._row[(r, w)]
-            rows.append(a["embeds"][int(a["offsets"][s]) : int(a["offsets"][s + 1])].astype(np.float32))
-        return pad_stack(rows, num_agents)
+        return pad_stack([self.scene(r, w, "embeds").astype(np.float32) for r, w in scene_ids], num_agents)
 
 
 def load_predictions(pred_dir: str | Path, recording: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 import onnx
-import onnxruntime as ort
 import pytest
 import torch
 
+from model.bench import session
 from model.data.scene import collate
 from model.physics import predict_physics
 from model.refiner.network import build_from_checkpoint
@@ -25,15 +25,6 @@ from model.refiner.train import INPUTS
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
 BEFORE = ARTIFACTS / "bench" / "refiner_before_lean.onnx"
 SHIPPED = ARTIFACTS / "refiner.onnx"
-
-
-def _session(path: Path, profile_dir: Path | None = None) -> ort.InferenceSession:
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = opts.inter_op_num_threads = 1
-    if profile_dir is not None:
-        opts.enable_profiling = True
-        opts.profile_file_prefix = str(profile_dir / "prof")
-    return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +44,7 @@ def _torch(overrides: dict | None, feeds: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def test_torch_refiner_matches_the_graph_before_the_rewrite(padded_batch):
-    got = _session(BEFORE).run(None, padded_batch)[0]
+    got = session(BEFORE).run(None, padded_batch)[0]
     ref = _torch(None, padded_batch)  # the checkpoint's own (per-iteration) topology
     m = padded_batch["agent_mask"]
     assert np.abs(got[m] - ref[m]).max() <= 1e-4
@@ -63,7 +54,7 @@ def test_shipped_graph_matches_torch_with_its_recorded_overrides(padded_batch):
     side = json.loads(SHIPPED.with_suffix(".json").read_text())
     overrides = side["metadata"].get("inference_overrides")
     assert overrides == {"topology": "full_static"}
-    got = _session(SHIPPED).run(None, padded_batch)[0]
+    got = session(SHIPPED).run(None, padded_batch)[0]
     ref = _torch(overrides, padded_batch)
     m = padded_batch["agent_mask"]
     assert np.abs(got[m] - ref[m]).max() <= 1e-4
@@ -71,7 +62,7 @@ def test_shipped_graph_matches_torch_with_its_recorded_overrides(padded_batch):
 
 def _kernels(path: Path, feeds: dict[str, np.ndarray], tmp: Path) -> int:
     tmp.mkdir(parents=True, exist_ok=True)
-    sess = _session(path, tmp)
+    sess = session(path, str(tmp / "prof"))
     sess.run(None, feeds)
     events = json.loads(Path(sess.end_profiling()).read_text())
     return sum(1 for e in events if e.get("cat") == "Node" and e["name"].endswith("_kernel_time"))
