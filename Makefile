@@ -32,13 +32,11 @@ test: install cpp
 test-unit: install  # the suite without the integration tests (data-wide, multi-process, C++, Prometheus)
 	$(BIN)/python -m pytest -q tests -m "not integration"
 
-# mypy --strict: the tensor contract and the serving core (the client tools client.py, client_cli.py, fuzz.py and
-# loadtest.py are not clean yet)
-MYPY_STRICT := model/io_spec.py $(addprefix service/,__init__.py __main__.py auth.py batcher.py cli.py codec.py \
-	config.py cost.py engine.py errors.py metrics.py pipeline.py server.py servicer.py)
+# mypy --strict: the tensor contract and the whole serving package (generated stubs excluded in pyproject.toml)
+MYPY_STRICT := model/io_spec.py service
 
 lint: install
-	$(BIN)/ruff check model service tests scripts
+	$(BIN)/ruff check model service tools tests scripts
 	$(BIN)/python -m mypy --strict $(MYPY_STRICT)
 
 serve: install

@@ -84,7 +84,7 @@ def export_onnx(
             module,
             _to_torch(example, contract),
             str(path),
-            input_names=[t.name for t in contract.inputs],
+            input_names=list(contract.input_names),
             output_names=[t.name for t in contract.outputs],
             dynamic_axes=contract.dynamic_axes(),
             opset_version=OPSET,
@@ -95,7 +95,7 @@ def export_onnx(
     onnx.save(proto, str(path))
     onnx.checker.check_model(proto, full_check=True)
     names = ([i.name for i in proto.graph.input], [o.name for o in proto.graph.output])
-    want = ([t.name for t in contract.inputs], [t.name for t in contract.outputs])
+    want = (list(contract.input_names), [t.name for t in contract.outputs])
     if names != want:  # the TorchScript exporter silently drops inputs that forward() does not use
         raise ValueError(
             f"{contract.name}: exported I/O {names} != contract {want} (unused inputs are dropped)"
@@ -165,7 +165,7 @@ def parity_max_abs_err(
     import torch
 
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    got = sess.run(None, {t.name: inputs[t.name] for t in contract.inputs})
+    got = sess.run(None, contract.feeds(inputs))
     with torch.no_grad():
         ref = module(*_to_torch(inputs, contract))
     ref = ref if isinstance(ref, tuple | list) else (ref,)

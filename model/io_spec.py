@@ -12,9 +12,10 @@ L lanes, P points per lane.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
+from typing import Any, Final
 
 # --- time --------------------------------------------------------------------------------------------
 DT: Final[float] = 0.1  # seconds between steps (10 Hz)
@@ -85,6 +86,19 @@ class ModelContract:
     name: str
     inputs: tuple[TensorSpec, ...]
     outputs: tuple[TensorSpec, ...]
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        return tuple(t.name for t in self.inputs)
+
+    def feeds(self, arrays: Mapping[str, Any], **extra: Any) -> dict[str, Any]:
+        """The model's inputs, by contract name, from a larger mapping (e.g. `SceneBatch.as_dict()`) plus
+        `extra` (e.g. modes=...); KeyError names a missing input."""
+        merged = {**arrays, **extra}
+        missing = [n for n in self.input_names if n not in merged]
+        if missing:
+            raise KeyError(f"{self.name}: missing inputs {missing}")
+        return {n: merged[n] for n in self.input_names}
 
     def dynamic_axes(self) -> dict[str, dict[int, str]]:
         """`torch.onnx.export` style dynamic-axes map for every tensor."""

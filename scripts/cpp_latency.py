@@ -3,7 +3,7 @@
 
 Starts `srefiner serve` (shipped models, 2 inference workers as `make serve`) on 127.0.0.1, then for each
 concurrency sends the same real held-out scenes (64 scenes of a validation recording, 1 per request) from
-build/cpp/srefiner_refine --bench and from service.loadtest.run_load (closed loop), and writes
+build/cpp/srefiner_refine --bench and from tools.loadtest.run_load (closed loop), and writes
 artifacts/cpp_latency.json.
 
     .venv/bin/python scripts/cpp_latency.py [--data-root DIR] [--requests 1000] [--concurrency 1 8]
@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 from reliability import RECORDING, real_requests, start_server  # noqa: E402
 
 from service._proto import refiner_pb2 as pb  # noqa: E402
-from service.loadtest import run_load  # noqa: E402
+from tools.loadtest import run_load  # noqa: E402
 
 CPP = ROOT / "build" / "cpp" / "srefiner_refine"
 

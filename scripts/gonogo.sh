@@ -12,11 +12,12 @@
 #   f: scene-aware network whose (agent, mode) tokens also attend to the agent's other modes (mode_attention),
 #      on in-sample modes (compare with b)
 #   g: (b) with the loss on the scored agents only (regress=scored; the metric scores only those)
+#   h: (b) with more capacity: width 128 and 2 T-T/T-L layers per iteration (issue 13, step 3)
 # (The shipped recipe, model/configs/refiner.json, trains on all training scenes and mixes the two inputs.)
-# Usage: scripts/gonogo.sh a|b|c|d|e|f|g [CPU]   (each run is resumable: the same command continues it)
+# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h [CPU]   (each run is resumable: the same command continues it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-row=${1:?row a|b|c|d|e|f|g}
+row=${1:?row a|b|c|d|e|f|g|h}
 cpu=${2:-0}
 old=(--set context=false --set heads=4 --set shared_iterations=true)
 case $row in
@@ -27,6 +28,7 @@ case $row in
   e) name=e_embed_insample;   pred=.cache/predictions/baseline_emb; net=(--set mode_embed_dim=128) ;;
   f) name=f_modeattn_insample; pred=.cache/predictions/baseline; net=(--set mode_attention=true) ;;
   g) name=g_scored_insample;  pred=.cache/predictions/baseline; net=(--set regress=scored) ;;
+  h) name=h_wide_insample;    pred=.cache/predictions/baseline; net=(--set dim=128 --set layers_per_iter=2) ;;
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \

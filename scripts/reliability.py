@@ -36,8 +36,8 @@ sys.path.insert(0, str(ROOT))
 from model import io_spec  # noqa: E402
 from service._proto import refiner_pb2 as pb  # noqa: E402
 from service.client import channel_options, scene_to_proto  # noqa: E402
-from service.fuzz import run_fuzz  # noqa: E402
-from service.loadtest import build_requests, run_load, run_open_loop  # noqa: E402
+from tools.fuzz import run_fuzz  # noqa: E402
+from tools.loadtest import build_requests, run_load, run_open_loop  # noqa: E402
 
 RECORDING = "DR_USA_Roundabout_FT/vehicle_tracks_008"  # a validation recording (model/data/split.py)
 
@@ -74,7 +74,7 @@ def rss_mb(pid: int) -> float:
 
 
 def real_requests(data_root: str | None, n: int) -> list[bytes]:
-    from service.client_cli import baseline_modes, load_scenes, to_protos
+    from tools.client_cli import baseline_modes, load_scenes, to_protos
 
     scenes = load_scenes(data_root, RECORDING, n, str(ROOT / ".cache/scenes"))
     modes, _ = baseline_modes(scenes, str(ROOT / "artifacts"))

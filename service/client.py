@@ -62,7 +62,7 @@ def _lanes(lanes: np.ndarray | None, attr: np.ndarray | None) -> list[pb.Lane]:
             width=float(a[io_spec.LANE_WIDTH]),
             one_way=bool(a[io_spec.LANE_ONE_WAY] > 0.5),
             intersection=bool(a[io_spec.LANE_INTERSECTION] > 0.5),
-            subtype=int(s),
+            subtype=pb.LaneSubtype.ValueType(int(s)),
         )
         for p, a, s in zip(flat, attr, sub, strict=True)
     ]
@@ -71,7 +71,7 @@ def _lanes(lanes: np.ndarray | None, attr: np.ndarray | None) -> list[pb.Lane]:
 def result_arrays(res: pb.SceneResult) -> dict[str, np.ndarray]:
     """ids (A,), refined (A, K, T, 2), baseline (A, K, T, 2) when present, mode_probs (K,) when present."""
     n = len(res.agents)
-    out = {
+    out: dict[str, np.ndarray] = {
         "ids": np.array([a.id for a in res.agents], np.int64),
         "refined": np.array([a.refined_xy for a in res.agents], np.float32).reshape(n, K, T, 2),
     }
@@ -111,9 +111,13 @@ def channel_options(
     return opts
 
 
+def _read(path: str | None) -> bytes | None:
+    return Path(path).read_bytes() if path else None
+
+
 def credentials(ca: str | None, cert: str | None = None, key: str | None = None) -> grpc.ChannelCredentials:
-    read = lambda p: Path(p).read_bytes() if p else None  # noqa: E731
-    return grpc.ssl_channel_credentials(read(ca), read(key), read(cert))
+    creds: grpc.ChannelCredentials = grpc.ssl_channel_credentials(_read(ca), _read(key), _read(cert))
+    return creds
 
 
 CODE_NAMES = {c.value[0]: c.name for c in grpc.StatusCode}  # status code number -> name
@@ -147,21 +151,24 @@ class RefinerClient:
         self.channel = (
             grpc.secure_channel(target, creds, opts) if creds else grpc.insecure_channel(target, opts)
         )
-        self.stub = pb_grpc.RefinerServiceStub(self.channel)
+        self.stub = pb_grpc.RefinerServiceStub(self.channel)  # type: ignore[no-untyped-call]
         self.timeout_s = timeout_s
         self.metadata = token_metadata(token)
 
     def refine(self, scenes: Sequence[pb.Scene]) -> pb.RefineResponse:
         req = pb.RefineRequest(scenes=scenes)
-        return self.stub.Refine(req, timeout=self.timeout_s, metadata=self.metadata)
+        res: pb.RefineResponse = self.stub.Refine(req, timeout=self.timeout_s, metadata=self.metadata)
+        return res
 
     def predict(self, scenes: Sequence[pb.Scene]) -> pb.PredictResponse:
         req = pb.PredictRequest(scenes=scenes)
-        return self.stub.Predict(req, timeout=self.timeout_s, metadata=self.metadata)
+        res: pb.PredictResponse = self.stub.Predict(req, timeout=self.timeout_s, metadata=self.metadata)
+        return res
 
     def model_info(self) -> pb.GetModelInfoResponse:
         req = pb.GetModelInfoRequest()
-        return self.stub.GetModelInfo(req, timeout=self.timeout_s, metadata=self.metadata)
+        res: pb.GetModelInfoResponse = self.stub.GetModelInfo(req, timeout=self.timeout_s, metadata=self.metadata)
+        return res
 
     def close(self) -> None:
         self.channel.close()

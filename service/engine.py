@@ -68,13 +68,12 @@ class OnnxModel:
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         self.session = ort.InferenceSession(str(onnx_path), opts, providers=["CPUExecutionProvider"])
         check_contract(self.session, contract)
-        self.contract = contract
+        self.contract, self.path = contract, onnx_path
         self.meta = ModelMeta(contract.name, str(sidecar.get("version", "unknown")), digest, sidecar)
-        self._in = [t.name for t in contract.inputs]
         self._out = [t.name for t in contract.outputs]
 
     def run(self, feeds: dict[str, np.ndarray]) -> list[np.ndarray]:
-        outs: list[np.ndarray] = self.session.run(self._out, {k: feeds[k] for k in self._in})
+        outs: list[np.ndarray] = self.session.run(self._out, self.contract.feeds(feeds))
         return outs
 
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import socket
+from pathlib import Path
 
+ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"  # the shipped models and reports
 SMALL_RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"  # the real recording the test fixtures read
 
 

@@ -98,3 +98,13 @@ def test_engine_refuses_a_model_that_breaks_the_contract(models, tmp_path):
     (tmp_path / "refiner.json").write_text((models / "refiner.json").read_text())
     with pytest.raises(ContractError, match="sha256"):
         OnnxModel(tmp_path, io_spec.REFINER_CONTRACT, 1, 1)
+
+
+def test_feeds_picks_the_contract_inputs_in_order_and_names_a_missing_one():
+    c = io_spec.REFINER_CONTRACT
+    arrays = {n: np.zeros(1) for n in reversed(c.input_names)} | {"fut_xy": np.zeros(2)}
+    del arrays["modes"]
+    got = c.feeds(arrays, modes=np.ones(1))
+    assert tuple(got) == c.input_names and got["modes"][0] == 1.0
+    with pytest.raises(KeyError, match=r"refiner: missing inputs \['modes'\]"):
+        c.feeds(arrays)

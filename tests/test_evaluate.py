@@ -8,9 +8,9 @@ import json
 from pathlib import Path
 
 import pytest
+from helpers import ARTIFACTS
 
-from model import evaluate
-from model.onnx_models import ARTIFACTS
+from tools import evaluate
 
 RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
 
@@ -45,7 +45,7 @@ def test_forecasters_share_scenes_and_the_blind_baseline_is_worse(one_root, tmp_
 
 def test_client_commands_take_scenes_from_whatever_root_they_get(one_root, tmp_path):
     """`srefiner loadtest/refine/predict --data-root DIR` without --recording: DIR's own recordings."""
-    from service.client_cli import load_scenes
+    from tools.client_cli import load_scenes
 
     scenes = load_scenes(str(one_root), None, 3, str(tmp_path / "cache"))
     assert len(scenes) == 3 and {s.recording for s in scenes} == {RECORDING}

@@ -1,7 +1,7 @@
 """Refiner training loop: AdamW + warmup/cosine, joint WTA Huber loss, per-epoch validation, resumable, DDP.
 
 Run one process (`srefiner train-refiner --config model/configs/refiner.json`) or several with
-`torchrun --nproc_per_node N -m model.cli train-refiner ...` (gloo on CPU, nccl on GPU); batches are
+`torchrun --nproc_per_node N -m tools.cli train-refiner ...` (gloo on CPU, nccl on GPU); batches are
 sharded by rank. Outputs in `out_dir`: last.pt (resume state), best.pt (+ best_metrics.json, config.json)
 chosen by validation minJointFDE, log.jsonl (one JSON object per line).
 """

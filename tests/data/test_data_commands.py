@@ -2,7 +2,7 @@ from pathlib import Path
 
 import pytest
 
-from model.cli import main
+from tools.cli import main
 
 RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
 

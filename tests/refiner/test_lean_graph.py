@@ -16,11 +16,11 @@ import onnx
 import pytest
 import torch
 
-from model.bench import session
 from model.data.scene import collate
 from model.physics import predict_physics
 from model.refiner.network import build_from_checkpoint
 from model.refiner.train import INPUTS
+from tools.bench import session
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
 BEFORE = ARTIFACTS / "bench" / "refiner_before_lean.onnx"

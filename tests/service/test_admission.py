@@ -80,7 +80,7 @@ def test_open_loop_overload_keeps_goodput_refuses_fast_and_recovers(make_server)
     """2x capacity offered open loop (capacity fixed at ~50 scenes/s: 20 ms batches of one scene)."""
     import asyncio
 
-    from service.loadtest import build_requests, run_open_loop
+    from tools.loadtest import build_requests, run_open_loop
 
     srv = make_server(max_batch_scenes=1, max_queue=64, max_queue_wait_ms=250.0, overload_queue_wait_ms=100.0)
     srv.slow_down("refiner", 0.02)

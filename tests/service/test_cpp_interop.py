@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import ARTIFACTS
 
-from model.onnx_models import ARTIFACTS
 from service._proto import refiner_pb2 as pb
 from service.client import SERVICE_CONFIG
-from service.client_cli import baseline_modes, to_protos
+from tools.client_cli import baseline_modes, to_protos
 
 pytestmark = pytest.mark.integration
 

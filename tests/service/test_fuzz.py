@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from model import io_spec
 from service import codec
 from service._proto import refiner_pb2 as pb
-from service.fuzz import run_fuzz, valid_scene
+from tools.fuzz import run_fuzz, valid_scene
 
 FLOATS = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32), st.sampled_from([1e6, -1e6, 0.0]))
 
@@ -74,7 +74,7 @@ def test_shipped_models_answer_malformed_requests_without_internal(make_server):
     """The same fuzz against the shipped ONNX models (the fixture models above cannot produce NaN): seed 0's
     first 1,700 cases include Predict requests with zero-length lanes and scenes with fewer lanes than the
     baseline's top-k batched with larger ones, which the baseline ONNX used to answer with NaN (INTERNAL)."""
-    from model.onnx_models import ARTIFACTS
+    from helpers import ARTIFACTS
 
     srv = make_server(model_dir=ARTIFACTS)
     report = run_fuzz(srv.channel, 1700, seed=0)

@@ -9,6 +9,7 @@ import pytest
 from svc_helpers import metric, synthetic_scene
 
 from model import io_spec
+from model.data.scene import collate
 from service._proto import refiner_pb2 as pb
 from service.client import result_arrays, scene_to_proto
 
@@ -50,16 +51,7 @@ def test_refine_round_trip_equals_onnxruntime(server, model_dir, real_scenes):
         assert res.status.code == 0, res.status.message
         got = result_arrays(res)
         np.testing.assert_array_equal(got["ids"], s.track_ids)
-        feeds = {
-            "modes": mo[None],
-            "hist_xy": s.hist_xy[None],
-            "hist_mask": s.hist_mask[None],
-            "pose": s.pose[None],
-            "agent_mask": np.ones((1, s.num_agents), bool),
-            "lanes": s.lanes[None],
-            "lane_attr": s.lane_attr[None],
-            "lane_mask": np.ones((1, s.num_lanes), bool),
-        }
+        feeds = io_spec.REFINER_CONTRACT.feeds(collate([s]).as_dict(), modes=mo[None])
         want = _direct(model_dir, "refiner", feeds)[0][0]
         np.testing.assert_allclose(got["refined"], want, atol=1e-4)
         assert not np.allclose(got["refined"], mo, atol=1e-3)  # the model changed something
@@ -89,18 +81,10 @@ def test_predict_runs_baseline_then_refiner(server, model_dir, real_scenes):
     res = resp.results[0]
     assert res.status.code == 0, res.status.message
     got = result_arrays(res)
-    feeds = {
-        "hist_xy": s.hist_xy[None],
-        "hist_mask": s.hist_mask[None],
-        "pose": s.pose[None],
-        "agent_mask": np.ones((1, s.num_agents), bool),
-        "lanes": s.lanes[None],
-        "lane_attr": s.lane_attr[None],
-        "lane_mask": np.ones((1, s.num_lanes), bool),
-    }
+    feeds = io_spec.BASELINE_CONTRACT.feeds(collate([s]).as_dict())
     modes, logits = _direct(model_dir, "baseline", feeds)
     np.testing.assert_allclose(got["baseline"], modes[0], atol=1e-4)
-    refined = _direct(model_dir, "refiner", {**feeds, "modes": modes})
+    refined = _direct(model_dir, "refiner", io_spec.REFINER_CONTRACT.feeds(feeds, modes=modes))
     np.testing.assert_allclose(got["refined"], refined[0][0], atol=1e-4)
     np.testing.assert_allclose(got["mode_probs"].sum(), 1.0, atol=1e-5)
     assert resp.baseline.sha256 and resp.refiner.sha256
@@ -234,7 +218,7 @@ def test_load_test_compares_its_latency_with_the_servers_per_scene_histogram(mak
     client's mean; the server's time is part of each round trip, so it is below the client's but close."""
     import asyncio
 
-    from service.loadtest import build_requests, run_load, scene_latency_totals, server_agreement
+    from tools.loadtest import build_requests, run_load, scene_latency_totals, server_agreement
 
     srv = make_server()
     srv.slow_down("refiner", 0.01)  # 10 ms of model time per batch, so that transport is a small share

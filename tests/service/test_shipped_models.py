@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 
 import onnxruntime as ort
+from helpers import ARTIFACTS
 from svc_helpers import metric
 
-from model.onnx_models import ARTIFACTS
 from service._proto import refiner_pb2 as pb
 
 

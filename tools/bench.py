@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from model import paths
+from model import io_spec, paths
 
 AGENT_COUNTS = (8, 10, 16, 32, 64)
 TYPICAL_AGENTS = 10  # the "10-agent scene"
@@ -73,20 +73,12 @@ def _timeit(fn: Callable[[], Any], iters: int) -> dict[str, float]:
 
 
 def refiner_feeds(scenes: list[Any], model_dir: str) -> list[dict[str, np.ndarray]]:
-    from service.client_cli import baseline_modes
+    from model.data.scene import collate
+    from tools.client_cli import baseline_modes
 
     modes, _ = baseline_modes(scenes, model_dir)
     return [
-        {
-            "modes": m[None],
-            "hist_xy": s.hist_xy[None],
-            "hist_mask": s.hist_mask[None],
-            "pose": s.pose[None],
-            "agent_mask": np.ones((1, s.num_agents), bool),
-            "lanes": s.lanes[None],
-            "lane_attr": s.lane_attr[None],
-            "lane_mask": np.ones((1, s.num_lanes), bool),
-        }
+        io_spec.REFINER_CONTRACT.feeds(collate([s]).as_dict(), modes=m[None])
         for s, m in zip(scenes, modes, strict=True)
     ]
 
@@ -104,7 +96,7 @@ def session(path: str | Path, profile_prefix: str = "") -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    from service.client_cli import load_scenes
+    from tools.client_cli import load_scenes
 
     scenes = load_scenes(args.data_root, args.recording, args.scenes, args.cache_dir)
     feeds = refiner_feeds(scenes, args.model_dir)

@@ -21,16 +21,16 @@ COMMANDS: dict[str, str] = {
     "train-refiner": "model.refiner.commands",
     "ablations": "model.refiner.commands",
     "refiner-report": "model.refiner.report",
-    "evaluate": "model.evaluate",
-    "plot": "model.plot",
+    "evaluate": "tools.evaluate",
+    "plot": "tools.plot",
     "curves": "model.curves",
     "export": "model.export",
-    "bench": "model.bench",
+    "bench": "tools.bench",
     "serve": "service.cli",
-    "refine": "service.client_cli",
-    "predict": "service.client_cli",
-    "loadtest": "service.loadtest",
-    "fuzz": "service.fuzz",
+    "refine": "tools.client_cli",
+    "predict": "tools.client_cli",
+    "loadtest": "tools.loadtest",
+    "fuzz": "tools.fuzz",
 }
 
 

@@ -247,7 +247,7 @@ def _scenes(args: argparse.Namespace) -> list[pb.Scene]:
             lanes = rng.uniform(-40, 40, (40, io_spec.LANE_POINTS, 2)).cumsum(1).astype(np.float32) * 0.2
             out.append(scene_to_proto(f"syn{i}", np.arange(a), pose, modes, lanes=lanes))
         return out
-    from service.client_cli import baseline_modes, load_scenes, to_protos
+    from tools.client_cli import baseline_modes, load_scenes, to_protos
 
     scenes = load_scenes(args.data_root, args.recording, args.num_scenes, args.cache_dir)
     modes, _ = baseline_modes(scenes, args.model_dir)

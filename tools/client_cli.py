@@ -36,21 +36,13 @@ def load_scenes(
 
 def baseline_modes(scenes: list[Any], model_dir: str) -> tuple[list[np.ndarray], np.ndarray]:
     """Run the shipped baseline ONNX on each scene: per-scene modes (A, K, T, 2) and logits (S, K)."""
-    from service.engine import Engine
+    from model.data.scene import collate
+    from tools.shipped_models import baseline_outputs, load_baseline
 
-    eng = Engine.load(Path(model_dir), 1, 1)
+    model = load_baseline(Path(model_dir))
     modes, logits = [], []
     for s in scenes:
-        feeds = {
-            "hist_xy": s.hist_xy[None],
-            "hist_mask": s.hist_mask[None],
-            "pose": s.pose[None],
-            "agent_mask": np.ones((1, s.num_agents), bool),
-            "lanes": s.lanes[None],
-            "lane_attr": s.lane_attr[None],
-            "lane_mask": np.ones((1, s.num_lanes), bool),
-        }
-        m, lg = eng.baseline.run(feeds)
+        m, lg = baseline_outputs(model, collate([s]))
         modes.append(m[0])
         logits.append(lg[0])
     return modes, np.stack(logits)

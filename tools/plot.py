@@ -9,7 +9,7 @@ import numpy as np
 
 from model import io_spec
 from model.cli_args import add_data_args
-from model.onnx_models import ARTIFACTS
+from model.paths import ARTIFACTS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -74,16 +74,14 @@ def main(args: argparse.Namespace) -> int:
 
     from model.data.dataset import SceneDataset
     from model.data.scene import collate
-    from model.onnx_models import OnnxModel, baseline_modes, refined_modes
+    from tools.shipped_models import baseline_modes, load_baseline, load_refiner, refined_modes
 
     rec = recording_name(args.recording)
     scene = find_scene(SceneDataset(args.cache_dir, [rec], data_root=args.data_root), args.window)
     batch = collate([scene])
-    base = baseline_modes(OnnxModel(args.model_dir / "baseline.onnx", io_spec.BASELINE_CONTRACT), batch)
-    ref_path = args.model_dir / "refiner.onnx"
-    refined = None
-    if ref_path.exists():
-        refined = refined_modes(OnnxModel(ref_path, io_spec.REFINER_CONTRACT), batch, base)[0]
+    base = baseline_modes(load_baseline(args.model_dir), batch)
+    ref = load_refiner(args.model_dir)
+    refined = refined_modes(ref, batch, base)[0] if ref is not None else None
     fig, ax = plt.subplots(figsize=(7, 7), dpi=120)
     draw(ax, scene, base[0], refined)
     scored = int(scene.scored.sum())

@@ -15,9 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from model import io_spec
 from model.cli_args import add_data_args
-from model.onnx_models import ARTIFACTS
+from model.paths import ARTIFACTS
 
 FORECASTERS = ("baseline", "baseline-no-history", "physics")
 
@@ -51,21 +50,16 @@ def main(args: argparse.Namespace) -> int:
     from model.data.scene import hide_history
     from model.data.split import all_recordings
     from model.metrics import Accumulator, score_batch
-    from model.onnx_models import OnnxModel, baseline_modes, refined_modes
     from model.physics import physics_modes
+    from tools.shipped_models import baseline_modes, load_baseline, load_refiner, refined_modes
 
     start = time.time()
     recordings = all_recordings(args.data_root)
     if not recordings:
         raise SystemExit(f"{args.data_root}: no recordings (expected recorded_trackfiles/<LOCATION>/vehicle_tracks_*)")
     dataset = SceneDataset(args.cache_dir, recordings, data_root=args.data_root)
-    base = (
-        OnnxModel(args.model_dir / "baseline.onnx", io_spec.BASELINE_CONTRACT, args.threads)
-        if args.forecaster.startswith("baseline")
-        else None
-    )
-    ref_path = args.model_dir / "refiner.onnx"
-    ref = OnnxModel(ref_path, io_spec.REFINER_CONTRACT, args.threads) if ref_path.exists() else None
+    base = load_baseline(args.model_dir, args.threads) if args.forecaster.startswith("baseline") else None
+    ref = load_refiner(args.model_dir, args.threads)
     acc_b, acc_r = Accumulator(), Accumulator()
     keep: dict[str, list[np.ndarray]] = {"agent_scene": [], "gt": [], "baseline": [], "refined": []}
     first = 0
