@@ -213,60 +213,6 @@ def evaluate_joint(
     return acc.result()
 
 
-def _scene_average(values: np.ndarray, scored: np.ndarray) -> float:
-    valid = scored.any(axis=1)
-    return float(values[valid].mean()) if valid.any() else float("nan")
-
-
-def min_joint_ade(pred: np.ndarray, gt: np.ndarray, scored: np.ndarray) -> float:
-    """minJointADE averaged over scenes with a scored agent. Shapes as in `joint_ade_fde`."""
-    return _scene_average(joint_ade_fde(pred, gt, scored)[0].min(axis=1), scored)
-
-
-def min_joint_fde(pred: np.ndarray, gt: np.ndarray, scored: np.ndarray) -> float:
-    """minJointFDE averaged over scenes with a scored agent. Shapes as in `joint_ade_fde`."""
-    return _scene_average(joint_ade_fde(pred, gt, scored)[1].min(axis=1), scored)
-
-
-def min_joint_mr_interpret(
-    pred: np.ndarray,
-    gt: np.ndarray,
-    scored: np.ndarray,
-    gt_final_heading: np.ndarray,
-    gt_final_speed: np.ndarray,
-) -> float:
-    """Official minJointMR (min over worlds of the missed fraction), averaged over scenes."""
-    ps = evaluate_joint_per_scene(pred, gt, scored, gt_final_heading, gt_final_speed)
-    return _scene_average(ps.mr, scored)
-
-
-def min_joint_mr_paper(
-    pred: np.ndarray, gt: np.ndarray, scored: np.ndarray, gt_final_speed: np.ndarray
-) -> float:
-    """SRefiner-paper minJointMR (Euclidean > tau(v) in the best-FDE world), averaged over scenes."""
-    heading = np.zeros(scored.shape)
-    ps = evaluate_joint_per_scene(pred, gt, scored, heading, gt_final_speed)
-    return _scene_average(ps.mr_paper, scored)
-
-
-def avg_min_ade(pred: np.ndarray, gt: np.ndarray, scored: np.ndarray) -> float:
-    """Argoverse 2 avgMinADE (same per-scene value as minJointADE), averaged over scenes."""
-    return min_joint_ade(pred, gt, scored)
-
-
-def avg_min_fde(pred: np.ndarray, gt: np.ndarray, scored: np.ndarray) -> float:
-    """Argoverse 2 avgMinFDE (same per-scene value as minJointFDE), averaged over scenes."""
-    return min_joint_fde(pred, gt, scored)
-
-
-def actor_mr(pred: np.ndarray, gt: np.ndarray, scored: np.ndarray) -> float:
-    """Argoverse 2 actorMR: FDE > 2 m in the best-FDE world, over all scored actors of all scenes."""
-    zeros = np.zeros(scored.shape)
-    ps = evaluate_joint_per_scene(pred, gt, scored, zeros, zeros)
-    total = int(ps.n_scored.sum())
-    return float(ps.actor_misses.sum() / total) if total else float("nan")
-
-
 def score_batch(acc: Accumulator, pred: np.ndarray, batch) -> None:  # noqa: ANN001 (model.data.scene.SceneBatch)
     """Add one batch's predictions (B, A, K, T, 2), scene frame, to `acc`: GT, scored mask, final heading and
     speed all come from the batch."""

@@ -14,6 +14,19 @@ def _line(t: int, start=(0.0, 0.0), step=(1.0, 0.0)) -> np.ndarray:
     return np.asarray(start) + n * np.asarray(step)
 
 
+def _joint(pred, gt, scored, psi=None, v=None) -> dict[str, float]:
+    """`evaluate_joint`, the one metric path; heading and speed default to 0 (east, slow)."""
+    zeros = np.zeros(scored.shape)
+    return m.evaluate_joint(pred, gt, scored, zeros if psi is None else psi, zeros if v is None else v)
+
+
+def _av2(pred, gt, scored) -> dict[str, float]:
+    acc = m.Accumulator()
+    zeros = np.zeros(scored.shape)
+    acc.update(pred, gt, scored, zeros, zeros)
+    return acc.result_av2()
+
+
 def _scene(gt_agents: list[np.ndarray], pred_worlds: list[list[np.ndarray]]):
     """One scene: gt (1, A, T, 2), pred (1, A, K, T, 2) from pred_worlds[k][a]."""
     gt = np.stack(gt_agents)[None]
@@ -27,7 +40,7 @@ def test_stopped_agent_zero_and_constant_offset() -> None:
     ade, fde = m.joint_ade_fde(pred, gt, np.ones((1, 1), bool))
     np.testing.assert_allclose(ade, [[0.0, 5.0]])
     np.testing.assert_allclose(fde, [[0.0, 5.0]])
-    assert m.min_joint_ade(pred[:, :, 1:], gt, np.ones((1, 1), bool)) == pytest.approx(5.0)
+    assert _joint(pred[:, :, 1:], gt, np.ones((1, 1), bool))["minJointADE"] == pytest.approx(5.0)
     np.testing.assert_allclose(m.final_speed(gt), [[0.0]])
 
 
@@ -39,8 +52,8 @@ def test_straight_lines_known_offset() -> None:
     np.testing.assert_allclose(ade[0, :2], [1.0, 2.0])
     np.testing.assert_allclose(ade[0, 2], np.mean(np.arange(1, 31) * 0.5))
     np.testing.assert_allclose(fde[0], [1.0, 2.0, 15.0])
-    assert m.min_joint_ade(pred, gt, scored) == pytest.approx(1.0)
-    assert m.min_joint_fde(pred, gt, scored) == pytest.approx(1.0)
+    assert _joint(pred, gt, scored)["minJointADE"] == pytest.approx(1.0)
+    assert _joint(pred, gt, scored)["minJointFDE"] == pytest.approx(1.0)
     np.testing.assert_allclose(m.final_speed(gt), [[10.0]])
 
 
@@ -57,8 +70,8 @@ def test_best_world_differs_between_ade_and_fde() -> None:
     np.testing.assert_allclose(ade, [[1.5, 2.0]])
     np.testing.assert_allclose(fde, [[3.0, 2.0]])
     assert ade.argmin(axis=1)[0] == 0 and fde.argmin(axis=1)[0] == 1
-    assert m.min_joint_ade(pred, gt, scored) == pytest.approx(1.5)
-    assert m.min_joint_fde(pred, gt, scored) == pytest.approx(2.0)
+    assert _joint(pred, gt, scored)["minJointADE"] == pytest.approx(1.5)
+    assert _joint(pred, gt, scored)["minJointFDE"] == pytest.approx(2.0)
 
 
 def test_padded_agents_and_scenes_are_ignored() -> None:
@@ -73,7 +86,7 @@ def test_padded_agents_and_scenes_are_ignored() -> None:
     assert r["minJointADE"] == pytest.approx(1.0) and r["minJointFDE"] == pytest.approx(1.0)
     assert r["minJointMR"] == 0.0 and r["minJointMR_paper"] == 0.0
     assert r["scenes"] == 1 and r["scored_agents"] == 1
-    assert m.min_joint_fde(pred, gt, scored) == pytest.approx(1.0)
+    assert _joint(pred, gt, scored)["minJointFDE"] == pytest.approx(1.0)
 
 
 def _final_offset_case(heading: float, speed: float, lon: float, lat: float):
@@ -118,7 +131,7 @@ def _final_offset_case(heading: float, speed: float, lon: float, lat: float):
 def test_interpret_miss_lateral_longitudinal(heading, speed, lon, lat, miss) -> None:
     pred, gt, psi, v = _final_offset_case(heading, speed, lon, lat)
     assert bool(m.interpret_misses(pred, gt, psi, v)[0, 0, 0]) is miss
-    assert m.min_joint_mr_interpret(pred, gt, np.ones((1, 1), bool), psi, v) == float(miss)
+    assert _joint(pred, gt, np.ones((1, 1), bool), psi, v)["minJointMR"] == float(miss)
 
 
 def test_miss_threshold_piecewise() -> None:
@@ -129,11 +142,11 @@ def test_miss_threshold_piecewise() -> None:
 def test_paper_mr_is_euclidean_interpret_is_a_box() -> None:
     pred, gt, psi, v = _final_offset_case(0.3, 0.0, 0.9, 0.9)  # 1.27 m diagonal, slow agent
     scored = np.ones((1, 1), bool)
-    assert m.min_joint_mr_interpret(pred, gt, scored, psi, v) == 0.0
-    assert m.min_joint_mr_paper(pred, gt, scored, v) == 1.0
+    assert _joint(pred, gt, scored, psi, v)["minJointMR"] == 0.0
+    assert _joint(pred, gt, scored, psi, v)["minJointMR_paper"] == 1.0
     pred, gt, psi, v = _final_offset_case(0.3, 11.0, 1.3, 1.3)  # 1.84 m < tau(11) = 2, but lat > 1
-    assert m.min_joint_mr_paper(pred, gt, scored, v) == 0.0
-    assert m.min_joint_mr_interpret(pred, gt, scored, psi, v) == 1.0
+    assert _joint(pred, gt, scored, psi, v)["minJointMR_paper"] == 0.0
+    assert _joint(pred, gt, scored, psi, v)["minJointMR"] == 1.0
 
 
 def test_interpret_min_over_worlds_paper_best_fde_world() -> None:
@@ -157,9 +170,10 @@ def test_actor_mr_pools_actors_and_uses_best_fde_world() -> None:
     pred[0, 0, 0, -1] = [3.0, 0.0]  # scene 0, world 0: one miss, FDE 3 (best: world 1 is worse)
     pred[0, 0, 1, -1] = [5.0, 0.0]
     scored = np.array([[True, False, False], [True, True, True]])
-    assert m.actor_mr(pred, gt, scored) == pytest.approx(0.25)  # 1 of 4 actors, not mean(1, 0)
-    assert m.avg_min_fde(pred, gt, scored) == pytest.approx(1.5)
-    assert m.avg_min_ade(pred, gt, scored) == pytest.approx(0.75)
+    r = _av2(pred, gt, scored)
+    assert r["actorMR"] == pytest.approx(0.25)  # 1 of 4 actors, not mean(1, 0)
+    assert r["avgMinFDE"] == pytest.approx(1.5)
+    assert r["avgMinADE"] == pytest.approx(0.75)
 
 
 def test_accumulator_matches_one_batch() -> None:
@@ -178,7 +192,11 @@ def test_accumulator_matches_one_batch() -> None:
         assert value == pytest.approx(whole[key]), key
     assert whole["scenes"] == 6 and whole["scored_agents"] == scored.sum()
     assert 0.0 < whole["minJointMR"] < 1.0 and 0.0 < whole["minJointMR_paper"] < 1.0
-    assert acc.result_av2()["actorMR"] == pytest.approx(m.actor_mr(pred, gt, scored))
+    misses = (np.linalg.norm(pred[..., -1, :] - gt[:, :, None, -1], axis=-1) > 2.0)  # (B, A, K), AV2: 2 m
+    fde = np.where(scored[..., None], np.linalg.norm(pred[..., -1, :] - gt[:, :, None, -1], axis=-1), 0).sum(1)
+    best = fde.argmin(-1)  # (B,) best-FDE world (joint FDE sum = mean up to the per-scene count)
+    pooled = sum(misses[i, scored[i], best[i]].sum() for i in range(b)) / scored.sum()
+    assert acc.result_av2()["actorMR"] == pytest.approx(pooled)
 
 
 def test_final_heading_and_empty_batch() -> None:
