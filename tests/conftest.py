@@ -1,4 +1,9 @@
-"""Shared fixtures: a few real scenes built from one small INTERACTION recording (cached per session)."""
+"""Shared fixtures: real scenes from the hermetic fixture (tests/fixtures: the first 30 s of one INTERACTION
+recording and the part of its map those scenes can see, scripts/make_test_fixture.py), cached per session.
+
+`data_root` is that fixture, so the default tier needs no ../shared; `shared_data_root` is the full data
+(`$SREFINER_DATA_ROOT`, else ../shared/data/interaction), for the integration tests only: an error, not a skip,
+when it is absent."""
 
 from __future__ import annotations
 
@@ -17,9 +22,16 @@ _spec.loader.exec_module(sys.modules["helpers"])
 SMALL_RECORDING = sys.modules["helpers"].SMALL_RECORDING
 
 
+@pytest.fixture(scope="session")
+def data_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The hermetic fixture unpacked as a data root (recorded_trackfiles/ + maps/)."""
+    helpers = sys.modules["helpers"]
+    return helpers.unpack_fixture(helpers.FIXTURE_ROOT, tmp_path_factory.mktemp("fixture_data"))
+
 
 @pytest.fixture(scope="session")
-def data_root() -> Path:
+def shared_data_root() -> Path:
+    """The full INTERACTION data (integration tests)."""
     root = default_data_root()
     if not (root / "recorded_trackfiles").is_dir():
         raise RuntimeError(f"INTERACTION data not found at {root}; set SREFINER_DATA_ROOT")

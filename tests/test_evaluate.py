@@ -8,11 +8,11 @@ import json
 from pathlib import Path
 
 import pytest
-from helpers import ARTIFACTS
+from helpers import ARTIFACTS, SMALL_RECORDING
 
 from tools import evaluate
 
-RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
+RECORDING = SMALL_RECORDING
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def _run(root: Path, tmp: Path, forecaster: str) -> dict:
 
 def test_forecasters_share_scenes_and_the_blind_baseline_is_worse(one_root, tmp_path):
     full, blind, physics = (_run(one_root, tmp_path, f) for f in ("baseline", "baseline-no-history", "physics"))
-    assert full["scenes"] == blind["scenes"] == physics["scenes"] > 50
+    assert full["scenes"] == blind["scenes"] == physics["scenes"] >= 20
     assert blind["baseline"]["minJointFDE"] > 2 * full["baseline"]["minJointFDE"]  # no speed without history
     assert physics["models"]["baseline"] == "physics reference" and blind["forecaster"] == "baseline-no-history"
     for r in (full, blind, physics):

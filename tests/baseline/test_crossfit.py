@@ -9,10 +9,11 @@ from model.data.split import VALIDATION, train_recordings
 
 
 @pytest.fixture(scope="module")
-def recordings(data_root):
-    return train_recordings(data_root)
+def recordings(shared_data_root):
+    return train_recordings(shared_data_root)
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("k", [2, 3])
 def test_folds_partition_the_training_recordings_and_hold_every_location(recordings, k):
     folds = fold_split(recordings, k)
@@ -27,8 +28,10 @@ def test_folds_partition_the_training_recordings_and_hold_every_location(recordi
     assert max(sizes) - min(sizes) <= 1
 
 
-def test_folds_do_not_depend_on_the_order_of_the_input(recordings):
-    assert fold_split(recordings, 2) == fold_split(list(reversed(recordings)), 2)
+def test_folds_do_not_depend_on_the_order_of_the_input():
+    recs = [f"{loc}/vehicle_tracks_{i:03d}" for loc in ("A", "B", "C") for i in range(5)]
+    assert fold_split(recs, 2) == fold_split(list(reversed(recs)), 2)
+    assert fold_split(recs, 2) != fold_split(recs, 3)
 
 
 def test_a_location_with_fewer_recordings_than_folds_is_spread_not_dropped():

@@ -1,6 +1,7 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from model.data.av2_reader import (
     AV2_FUT_STEPS,
@@ -12,6 +13,8 @@ from model.data.av2_reader import (
 )
 from model.data.scene import collate
 from model.io_spec import LANE_MAX_LENGTH, SCENE_LANE_RADIUS
+
+pytestmark = pytest.mark.integration  # the one real AV2 scenario of ../shared/data/av2
 
 
 def test_av2_scene(av2_dir: Path) -> None:

@@ -1,10 +1,11 @@
 from pathlib import Path
 
 import pytest
+from helpers import SMALL_RECORDING
 
 from tools.cli import main
 
-RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
+RECORDING = SMALL_RECORDING
 
 
 def test_preprocess_and_stats_cli(data_root: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

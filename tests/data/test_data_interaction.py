@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import SMALL_RECORDING
 
 from model.data import interaction as ia
 from model.data.lanes import LaneSet
@@ -17,10 +18,6 @@ from model.io_spec import (
     SCENE_LANE_RADIUS,
     WINDOW_STRIDE,
 )
-
-SMALL_RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"  # cached by conftest.small_cache
-
-
 
 N = HIST_STEPS + FUT_STEPS
 
@@ -54,7 +51,7 @@ def _reference_windows(raw) -> list[tuple[int, int]]:
 
 def test_window_count_formula(raw, built) -> None:
     ref = _reference_windows(raw)
-    assert len(ref) > 100
+    assert len(ref) >= 20  # the fixture's 30 s hold 27 windows
     np.testing.assert_array_equal(built["window"], [k for k, _ in ref])
     scored = np.add.reduceat(built["scored"].astype(int), built["agent_offsets"][:-1])
     np.testing.assert_array_equal(scored, [n for _, n in ref])
@@ -119,8 +116,9 @@ def test_scored_agents_lie_on_lanes(built, lanes: LaneSet) -> None:
 
 
 @pytest.mark.integration
-def test_full_data_counts(data_root: Path) -> None:
+def test_full_data_counts(shared_data_root: Path) -> None:
     """The spec's independently counted totals over every recording (lanes skipped to stay fast)."""
+    data_root = shared_data_root
     no_lanes = LaneSet(np.zeros((0, LANE_POINTS, 2), np.float32), np.zeros((0, LANE_ATTR_DIM), np.float32),
                        np.zeros(0, np.int64))
     scenes = scored = 0

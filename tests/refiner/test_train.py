@@ -9,14 +9,14 @@ from pathlib import Path
 
 import pytest
 import torch
-from helpers import free_port
+from helpers import SMALL_RECORDING, free_port
 
 from model.data.dataset import SceneDataset
 from model.refiner.config import RefinerConfig, TrainConfig
 from model.refiner.train import Dist, Trainer
 
 REPO = Path(__file__).resolve().parents[2]
-RECORDING = "DR_USA_Intersection_EP0/vehicle_tracks_000"
+RECORDING = SMALL_RECORDING
 
 
 @pytest.fixture(scope="module")
