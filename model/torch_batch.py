@@ -1,14 +1,10 @@
-"""SceneBatch (numpy) -> torch tensors named as in the ONNX contract."""
+"""SceneBatch (numpy) -> torch tensors named as in the ONNX contract (pick a model's with `contract.feeds`)."""
 
 from __future__ import annotations
 
 import torch
 
-from model import io_spec
 from model.data.scene import SceneBatch
-
-BASELINE_INPUTS: tuple[str, ...] = tuple(t.name for t in io_spec.BASELINE_CONTRACT.inputs)
-REFINER_INPUTS: tuple[str, ...] = tuple(t.name for t in io_spec.REFINER_CONTRACT.inputs)
 
 
 def to_torch(batch: SceneBatch) -> dict[str, torch.Tensor]:

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import torch
 from torch import Tensor
 
-from model.baseline.network import TRAINING_STATE
+from model.harness import load_checkpoint, shippable
 
 
 def average_state_dicts(states: Sequence[dict[str, Tensor]]) -> dict[str, Tensor]:
@@ -26,18 +27,18 @@ def average_state_dicts(states: Sequence[dict[str, Tensor]]) -> dict[str, Tensor
     return out
 
 
-def average_checkpoints(paths: Sequence[Path], meta_from: Path) -> dict:
+def average_checkpoints(paths: Sequence[Path], meta_from: Path) -> dict[str, Any]:
     """A shippable checkpoint: mean weights of `paths`, metadata (lineage, training config) of `meta_from`."""
-    ckpts = [torch.load(p, map_location="cpu", weights_only=False) for p in paths]
+    ckpts = [load_checkpoint(p) for p in paths]
     for p, c in zip(paths, ckpts, strict=True):
-        if c.get("config") != ckpts[0].get("config"):
+        if c["config"] != ckpts[0]["config"]:
             raise ValueError(f"{p}: network config differs from {paths[0]}")
-    meta = torch.load(meta_from, map_location="cpu", weights_only=False)
-    if meta.get("config") != ckpts[0].get("config"):
+    meta = load_checkpoint(meta_from)
+    if meta["config"] != ckpts[0]["config"]:
         raise ValueError(f"{meta_from}: network config differs from the averaged checkpoints")
-    keep = {k: v for k, v in meta.items() if k not in (*TRAINING_STATE, "val_metrics")}
+    keep = {k: v for k, v in shippable(meta)["meta"].items() if k != "val_metrics"}
     return {
-        **keep,
+        "config": ckpts[0]["config"],
         "state_dict": average_state_dicts([c["state_dict"] for c in ckpts]),
-        "averaged_epochs": [c.get("epoch") for c in ckpts],
+        "meta": {**keep, "averaged_epochs": [c["meta"].get("epoch") for c in ckpts]},
     }

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import replace
 from pathlib import Path
 
 from model import paths
-from model.cli_args import add_data_args, take
+from model.cli_args import add_data_args, parse_settings, take
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,29 +36,34 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def add_train_args(p: argparse.ArgumentParser) -> None:
-    """Optimisation and network options of one baseline run (`train-baseline`, each fold of `crossfit`)."""
-    from model.baseline.train import TrainConfig
+    """Options of one baseline run (`train-baseline`, each fold of `crossfit`): a config file plus overrides;
+    every option left out keeps the file's value."""
+    from model.baseline.train import DEFAULT_CONFIG
 
-    p.add_argument("--epochs", type=int, default=10)
-    p.add_argument("--batch-size", type=int, default=32)
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--warmup-steps", type=int, default=300)
-    p.add_argument("--final-weight", type=float, default=TrainConfig.final_weight,
-                   help="winner selection by joint ADE + this x joint FDE (0 = by ADE alone)")
-    p.add_argument("--final-reg-weight", type=float, default=TrainConfig.final_reg_weight,
-                   help="extra regression weight on the winner's last step (0 = all steps alike)")
+    p.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="TrainConfig JSON ({'model': {...}, ...})")
+    p.add_argument("--epochs", type=int)
+    p.add_argument("--batch-size", type=int)
+    p.add_argument("--lr", type=float)
+    p.add_argument("--max-train-scenes", type=int, help="0 = all (for smoke runs)")
+    p.add_argument("--max-val-scenes", type=int, help="0 = all")
     p.add_argument("--init-from", type=Path, default=None,
                    help="start from this checkpoint's weights and network config (fresh optimiser and schedule)")
-    p.add_argument("--refine-stage", action="store_true",
-                   help="add the end-point refinement stage to the network (its offset starts at zero, so "
-                        "--init-from weights are the exact starting point)")
-    p.add_argument("--train-only", default="", help="train only parameters with this name prefix, e.g. 'refine.'")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt (wins over --init-from)")
-    p.add_argument("--max-train-scenes", type=int, default=0, help="0 = all (for smoke runs)")
-    p.add_argument("--max-val-scenes", type=int, default=0, help="0 = all")
-    p.add_argument("--keep-epochs", type=int, default=5,
-                   help="keep the weights of the last N epoch ends (OUT/epoch_E.pt) for `average-baseline`")
+    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=JSON",
+                   help="override any TrainConfig or BaselineConfig key, e.g. --set final_reg_weight=1 "
+                        "--set keep_epochs=1 --set num_threads=1 --set refine_stage=true --set train_only=refine.")
+
+
+def train_config(args: argparse.Namespace):  # noqa: ANN201
+    """The baseline TrainConfig that the parsed `train-baseline` / `crossfit` options describe."""
+    from model.baseline.train import load_config
+
+    flags = {k: getattr(args, k) for k in ("epochs", "batch_size", "lr", "max_train_scenes", "max_val_scenes")}
+    init = {"init_from": str(args.init_from)} if args.init_from is not None else {}
+    try:
+        return load_config(args.config, **parse_settings(args.settings), **flags, **init)
+    except (ValueError, TypeError) as e:
+        raise SystemExit(f"train-baseline: {e}") from e
 
 
 def train_main(args: argparse.Namespace) -> int:
@@ -69,58 +73,22 @@ def train_main(args: argparse.Namespace) -> int:
     return 0
 
 
-def train_config(args: argparse.Namespace):  # noqa: ANN201
-    """The baseline TrainConfig that the parsed `train-baseline` / `crossfit` options describe."""
-    from model.baseline.train import TrainConfig
-
-    cfg = replace(TrainConfig(), epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, threads=args.threads,
-                  warmup_steps=args.warmup_steps, final_weight=args.final_weight, train_only=args.train_only,
-                  final_reg_weight=args.final_reg_weight)
-    if args.init_from is not None:
-        cfg = replace(cfg, init_from=str(args.init_from), model=init_config(args.init_from))
-    if args.refine_stage:
-        cfg = replace(cfg, model=replace(cfg.model, refine_stage=True))
-    return cfg
-
-
 def fit_baseline(args: argparse.Namespace, train_recs: list[str], val_recs: list[str], out: Path) -> Path:
     """Train (or resume with --resume) one baseline on `train_recs`, validated on `val_recs` after every epoch.
 
     Returns the shippable checkpoint `out/baseline.pt` (the best epoch on `val_recs`); `out/last.pt` holds the
     last epoch.
     """
-    from model.baseline.network import slim_checkpoint
-    from model.baseline.train import Trainer, validate
-    from model.batching import batch_indices
-    from model.data.dataset import SceneDataset, iter_batches
+    from model.baseline.train import fit
+    from model.data.dataset import SceneDataset
 
-    train = take(SceneDataset(args.cache_dir, train_recs, args.data_root), args.max_train_scenes)
-    val = take(SceneDataset(args.cache_dir, val_recs, args.data_root), args.max_val_scenes)
     cfg = train_config(args)
-    steps = -(-len(train) // cfg.batch_size)
-    trainer = Trainer(cfg, out, steps)
-    if args.resume and trainer.resume():
-        print(f"resumed at epoch {trainer.epoch} step {trainer.step}")
-    print(f"train scenes {len(train)}, val scenes {len(val)}, {steps} steps/epoch")
-    while trainer.epoch < cfg.epochs:
-        batches = batch_indices(train.num_agents(), cfg.batch_size, seed=cfg.seed + trainer.epoch)
-        skip = trainer.step - trainer.epoch * steps
-        rate = trainer.train_epoch(train, batches, skip)
-        metrics = validate(trainer.model, iter_batches(val, 64, shuffle=False, seed=0))
-        trainer.epoch += 1
-        record = {"epoch": trainer.epoch, "step": trainer.step, "scenes_per_s": rate,
-                  "train_seconds": trainer.train_seconds, "val": metrics}
-        trainer.log(record)
-        print(json.dumps(record))
-        if metrics["minJointFDE"] < trainer.best_fde:
-            trainer.best_fde = metrics["minJointFDE"]
-            trainer.save("best", {"val_metrics": metrics, "val_recordings": list(val_recs)})
-        trainer.save("last")
-        if trainer.epoch > cfg.epochs - args.keep_epochs:
-            trainer.save_weights(out / f"epoch_{trainer.epoch}.pt")
-    slim_checkpoint(out / "best.pt", out / "baseline.pt")
-    print(f"best val minJointFDE {trainer.best_fde:.3f}; shippable checkpoint {out / 'baseline.pt'}")
-    return out / "baseline.pt"
+    for name, recs in (("training", train_recs), ("validation", val_recs)):
+        if not recs:
+            raise SystemExit(f"train-baseline: no {name} recordings under {args.data_root} (model/data/split.py)")
+    train = take(SceneDataset(args.cache_dir, train_recs, args.data_root), cfg.max_train_scenes)
+    val = take(SceneDataset(args.cache_dir, val_recs, args.data_root), cfg.max_val_scenes)
+    return fit(cfg, out, train, val, list(val_recs), args.resume)
 
 
 def average_main(args: argparse.Namespace) -> int:
@@ -131,6 +99,7 @@ def average_main(args: argparse.Namespace) -> int:
     from model.baseline.train import validate
     from model.data.dataset import SceneDataset, iter_batches
     from model.data.split import val_recordings
+    from model.harness import save_checkpoint
 
     for path in [*args.checkpoints, args.meta_from]:
         if not path.is_file():
@@ -139,26 +108,11 @@ def average_main(args: argparse.Namespace) -> int:
     ckpt = average_checkpoints(args.checkpoints, args.meta_from)
     model = model_from_checkpoint(ckpt)
     val = SceneDataset(args.cache_dir, val_recordings(args.data_root), args.data_root)
-    ckpt["val_metrics"] = validate(model, iter_batches(val, 64, shuffle=False, seed=0))
-    ckpt["best_fde"] = ckpt["val_metrics"]["minJointFDE"]
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(ckpt, args.out)
-    print(json.dumps({"averaged_epochs": ckpt["averaged_epochs"], "val": ckpt["val_metrics"]}))
+    ckpt["meta"]["val_metrics"] = validate(model, iter_batches(val, 64, shuffle=False, seed=0))
+    ckpt["meta"]["best"] = ckpt["meta"]["val_metrics"]["minJointFDE"]
+    save_checkpoint(args.out, **ckpt)
+    print(json.dumps({"averaged_epochs": ckpt["meta"]["averaged_epochs"], "val": ckpt["meta"]["val_metrics"]}))
     return 0
-
-
-def init_config(path: Path):  # noqa: ANN201
-    """Network config of the checkpoint to start from, with a clear error for a missing or foreign file."""
-    import torch
-
-    from model.baseline.network import BaselineConfig
-
-    if not path.is_file():
-        raise SystemExit(f"--init-from {path}: no such checkpoint")
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    if "config" not in ckpt or "state_dict" not in ckpt:
-        raise SystemExit(f"--init-from {path}: not a baseline checkpoint (no 'config'/'state_dict')")
-    return BaselineConfig(**ckpt["config"])
 
 
 def predict_cache_main(args: argparse.Namespace) -> int:

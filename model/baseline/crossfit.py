@@ -90,11 +90,12 @@ def run_fold(args: argparse.Namespace, folds: list[list[str]], f: int) -> None:
     fit_baseline(args, rest, held_out, run)
     held_out_metrics = predict_recordings(run / "last.pt", held_out, args, args.pred_dir)
     log = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
-    last = [r for r in log if "val" in r][-1]  # the epoch record of last.pt
+    last = [r for r in log if r.get("kind") == "epoch"][-1]  # the epoch record of last.pt
+    monitor = {k: last[k] for k in ("minJointADE", "minJointFDE", "minJointMR", "minJointMR_paper", "scenes")}
     (run / "oof.json").write_text(json.dumps({
         "fold": f, "train_recordings": len(rest), "held_out_recordings": held_out,
         "epochs": last["epoch"], "train_seconds": last["train_seconds"],
-        "held_out": held_out_metrics, "monitor_last_epoch": last["val"],
+        "held_out": held_out_metrics, "monitor_last_epoch": monitor,
     }, indent=2))
 
 
@@ -127,9 +128,10 @@ def validation_modes(args: argparse.Namespace) -> dict:
 def crossfit_main(args: argparse.Namespace) -> int:
     import torch
 
+    from model.baseline.commands import train_config
     from model.data.split import train_recordings
 
-    torch.set_num_threads(args.threads)
+    torch.set_num_threads(train_config(args).num_threads)
     if args.from_checkpoints is not None:
         return predict_from_checkpoints(args, args.from_checkpoints)
     if args.fold is not None and not 0 <= args.fold < args.folds:

@@ -8,8 +8,9 @@ network is invariant to translating and rotating the scene.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import torch
 from torch import Tensor, nn
@@ -200,29 +201,17 @@ class BaselineForecaster(nn.Module):
         return modes, self.score(pooled).squeeze(-1), x.transpose(1, 2)
 
 
-TRAINING_STATE = ("state_dict", "optimizer", "scheduler", "rng")
-
-
-def slim_checkpoint(src: str | Path, dst: str | Path) -> None:
-    """Copy a training checkpoint without optimiser, scheduler and RNG state (what the project ships)."""
-    ckpt = torch.load(src, map_location="cpu", weights_only=False)
-    torch.save({k: v for k, v in ckpt.items() if k not in TRAINING_STATE[1:]}, dst)
-
-
-def save_checkpoint(path: Path, model: BaselineForecaster, extra: dict) -> None:
-    torch.save({"config": asdict(model.cfg), "state_dict": model.state_dict(), **extra}, path)
-
-
-def model_from_checkpoint(ckpt: dict) -> BaselineForecaster:
-    """The forecaster (eval mode) that a loaded checkpoint dict describes."""
+def model_from_checkpoint(ckpt: dict[str, Any]) -> BaselineForecaster:
+    """The forecaster (eval mode) that a loaded checkpoint ({config, state_dict, meta}) describes."""
     model = BaselineForecaster(BaselineConfig(**ckpt["config"]))
     model.load_state_dict(ckpt["state_dict"])
     return model.eval()
 
 
-def build_from_checkpoint(path: str | Path) -> tuple[BaselineForecaster, dict]:
-    """Load a trained forecaster (eval mode) and its checkpoint metadata."""
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    model = model_from_checkpoint(ckpt)
-    meta = {k: v for k, v in ckpt.items() if k not in TRAINING_STATE}
-    return model, meta
+def build_from_checkpoint(path: str | Path) -> tuple[BaselineForecaster, dict[str, Any]]:
+    """Load a trained forecaster (eval mode) and its metadata (network config + the checkpoint's meta without
+    the training state): what the ONNX sidecar records."""
+    from model.harness import load_checkpoint, shippable
+
+    ckpt = load_checkpoint(path)
+    return model_from_checkpoint(ckpt), {"config": ckpt["config"], **shippable(ckpt)["meta"]}

@@ -1,61 +1,85 @@
-"""Training loop of the baseline forecaster: resumable, logged, validated on held-out recordings."""
+"""Baseline forecaster training on the shared harness (`model.harness`): its batches, joint WTA loss and
+validation; the loop, AdamW + warm-up/cosine, DDP, checkpoints and resume are the harness's.
+
+Outputs in `out_dir`: last.pt (resume), best.pt (best validation epoch), baseline.pt (best.pt without the
+training state: what ships), epoch_E.pt (weights of the last `keep_epochs` epochs, for `average-baseline`),
+log.jsonl.
+"""
 
 from __future__ import annotations
 
 import json
-import math
-import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
-from tqdm import tqdm
+from torch import nn
 
+from model import io_spec
 from model.baseline.loss import joint_wta_loss
-from model.baseline.network import BaselineConfig, BaselineForecaster, save_checkpoint
+from model.baseline.network import BaselineConfig, BaselineForecaster
+from model.batching import batch_indices
+from model.config_io import build, load_train_config
 from model.data.scene import SceneBatch, collate
-from model.torch_batch import BASELINE_INPUTS, to_torch
+from model.harness import (
+    Dist,
+    Harness,
+    TrainSettings,
+    close_distributed,
+    init_distributed,
+    lineage_of,
+    load_checkpoint,
+    save_checkpoint,
+    shard,
+    shippable,
+)
+from model.torch_batch import to_torch
+
+DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "baseline.json"
 
 
 @dataclass(frozen=True)
-class TrainConfig:
-    """Optimisation settings of `srefiner train-baseline`."""
+class TrainConfig(TrainSettings):
+    """One `srefiner train-baseline` run (values: model/configs/baseline.json, then --set overrides): the
+    harness's fields (model.harness.TrainSettings; max_train_scenes takes the first N scenes) and the baseline's."""
 
-    epochs: int = 10
-    batch_size: int = 32
-    lr: float = 1e-3
-    weight_decay: float = 1e-4
-    warmup_steps: int = 300
-    grad_clip: float = 1.0
-    threads: int = 2
-    seed: int = 0
-    ckpt_every: int = 200
-    max_val_scenes: int = 0  # 0 = all
+    num_threads: int = 2
+    model: BaselineConfig = field(default_factory=BaselineConfig)
+    keep_epochs: int = 5  # keep the weights of the last N epoch ends (epoch_E.pt) for `average-baseline`
     final_weight: float = 1.0  # winner selection: joint ADE + final_weight * joint FDE (see loss.py)
     final_reg_weight: float = 0.0  # extra Huber weight on the winner's last step (see loss.py)
     init_from: str = ""  # weights (and network config) of this checkpoint; fresh optimiser and schedule
     train_only: str = ""  # train only parameters whose name starts with this (e.g. "refine."); "" = all
-    model: BaselineConfig = field(default_factory=BaselineConfig)
 
 
-def lr_factor(step: int, total: int, warmup: int) -> float:
-    """Linear warm-up then cosine decay to 1 % of the peak."""
-    if step < warmup:
-        return (step + 1) / warmup
-    progress = min(1.0, (step - warmup) / max(1, total - warmup))
-    return 0.01 + 0.99 * 0.5 * (1.0 + math.cos(math.pi * progress))
+def load_config(path: str | Path = DEFAULT_CONFIG, **overrides: Any) -> TrainConfig:
+    """The TrainConfig of a JSON file plus overrides; with `init_from`, the network config is that checkpoint's
+    (only `refine_stage` may be switched on on top of it)."""
+    cfg = load_train_config(TrainConfig, BaselineConfig, path, **overrides)
+    if cfg.init_from:
+        net_keys = {f.name for f in fields(BaselineConfig)} & {k for k, v in overrides.items() if v is not None}
+        if net_keys - {"refine_stage"}:
+            raise ValueError(f"init_from takes the network config of {cfg.init_from}: cannot also set "
+                             f"{sorted(net_keys - {'refine_stage'})}")
+        net = network_config_of(cfg.init_from)
+        if overrides.get("refine_stage"):
+            net = replace(net, refine_stage=True)
+        cfg = replace(cfg, model=net)
+    return cfg
 
 
-LINEAGE_KEYS = ("epoch", "step", "train_seconds", "best_fde", "train_config")
+def network_config_of(path: str | Path) -> BaselineConfig:
+    """The network config of a baseline checkpoint, with a clear error for a missing or foreign file."""
+    try:
+        ckpt = load_checkpoint(path)
+        return build(BaselineConfig, ckpt["config"])
+    except (FileNotFoundError, ValueError, TypeError) as e:
+        raise SystemExit(f"--init-from {path}: {e}") from e
 
 
-def lineage_of(ckpt: dict) -> list[dict]:
-    """The runs a checkpoint descends from, oldest first, itself last (what --init-from started from)."""
-    return [*ckpt.get("lineage", []), {k: ckpt.get(k) for k in LINEAGE_KEYS}]
-
-
-def load_initial_weights(model: BaselineForecaster, state: dict) -> None:
+def load_initial_weights(model: BaselineForecaster, state: dict[str, torch.Tensor]) -> None:
     """Load a checkpoint's weights; only the refinement stage may be missing from it (then it starts at zero
     offset, so the model starts exactly where the checkpoint was)."""
     missing, unexpected = model.load_state_dict(state, strict=False)
@@ -64,126 +88,113 @@ def load_initial_weights(model: BaselineForecaster, state: dict) -> None:
         raise ValueError(f"--init-from weights do not fit the network: missing {bad[:5]}, unexpected {unexpected[:5]}")
 
 
-def trainable_parameters(model: BaselineForecaster, prefix: str) -> list[torch.nn.Parameter]:
-    """Parameters whose name starts with `prefix` ("" = all); the others are frozen (requires_grad False)."""
-    chosen = []
+def freeze_all_but(model: nn.Module, prefix: str) -> None:
+    """Only parameters whose name starts with `prefix` ("" = all) keep requires_grad."""
+    chosen = 0
     for name, p in model.named_parameters():
         p.requires_grad_(name.startswith(prefix))
-        if p.requires_grad:
-            chosen.append(p)
+        chosen += p.requires_grad
     if not chosen:
-        raise ValueError(f"--train-only {prefix!r} matches no parameter of the network")
-    return chosen
+        raise ValueError(f"train_only {prefix!r} matches no parameter of the network")
 
 
-def run_model(model: BaselineForecaster, batch: SceneBatch, with_embeddings: bool = False):  # noqa: ANN201
+def run_model(model: nn.Module, batch: SceneBatch, with_embeddings: bool = False) -> tuple[torch.Tensor, ...]:
     """(modes, logits), or (modes, logits, per-mode embeddings (B, A, K, D)) with `with_embeddings`."""
     t = to_torch(batch)
-    feeds = [t[name] for name in BASELINE_INPUTS]
-    return model.forward_with_embeddings(*feeds) if with_embeddings else model(*feeds)
+    feeds = io_spec.BASELINE_CONTRACT.feeds(t).values()
+    if with_embeddings:
+        return model.forward_with_embeddings(*feeds)  # type: ignore[operator, no-any-return]
+    return model(*feeds)  # type: ignore[no-any-return]
 
 
 @torch.no_grad()
-def validate(model: BaselineForecaster, batches) -> dict[str, float]:  # noqa: ANN001
+def validate(model: nn.Module, batches: Any) -> dict[str, float]:
+    """minJoint* of the model's modes over `batches` (SceneBatch iterable)."""
     from model.metrics import Accumulator, score_batch
 
+    was_training = model.training
     model.eval()
     acc = Accumulator()
     for batch in batches:
         modes, _ = run_model(model, batch)
         score_batch(acc, modes.numpy(), batch)
-    model.train()
+    model.train(was_training)
     return acc.result()
 
 
-class Trainer:
-    """Owns model, optimiser, schedule and checkpoints in `out_dir` (last.pt, best.pt, log.jsonl)."""
+class BaselineTask:
+    """The baseline's part of a training run (`model.harness.Task`)."""
 
-    def __init__(self, cfg: TrainConfig, out_dir: Path, steps_per_epoch: int) -> None:
+    def __init__(self, cfg: TrainConfig, train: Any, val: Any) -> None:
+        """train, val: SceneDataset-like (len, [i], num_agents()); val may be None."""
+        self.cfg, self.train, self.val = cfg, train, val
         torch.manual_seed(cfg.seed)
-        torch.set_num_threads(cfg.threads)
-        self.cfg, self.out = cfg, out_dir
-        self.out.mkdir(parents=True, exist_ok=True)
-        self.model = BaselineForecaster(cfg.model)
-        self.lineage: list[dict] = []
+        self.net = BaselineForecaster(cfg.model)
+        self.lineage: list[dict[str, Any]] = []
         if cfg.init_from:
-            init = torch.load(cfg.init_from, map_location="cpu", weights_only=False)
-            load_initial_weights(self.model, init["state_dict"])
+            init = load_checkpoint(cfg.init_from)
+            load_initial_weights(self.net, init["state_dict"])
             self.lineage = lineage_of(init)
-        params = trainable_parameters(self.model, cfg.train_only)
-        self.opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-        self.total = cfg.epochs * steps_per_epoch
-        self.sched = torch.optim.lr_scheduler.LambdaLR(
-            self.opt, lambda s: lr_factor(s, self.total, cfg.warmup_steps)
-        )
-        self.epoch, self.step, self.best_fde, self.train_seconds = 0, 0, float("inf"), 0.0
+        freeze_all_but(self.net, cfg.train_only)
 
-    def state(self) -> dict:
-        return {
-            "optimizer": self.opt.state_dict(),
-            "scheduler": self.sched.state_dict(),
-            "epoch": self.epoch,
-            "step": self.step,
-            "best_fde": self.best_fde,
-            "train_seconds": self.train_seconds,
-            "train_config": asdict(self.cfg),
-            "lineage": self.lineage,
-            "rng": torch.get_rng_state(),
-        }
+    def network_config(self) -> dict[str, Any]:
+        return asdict(self.cfg.model)
 
-    def save(self, name: str, extra: dict | None = None) -> None:
-        tmp = self.out / f"{name}.tmp"
-        save_checkpoint(tmp, self.model, {**self.state(), **(extra or {})})
-        tmp.replace(self.out / f"{name}.pt")
+    def rng_state(self) -> dict[str, Any]:
+        return {}
 
-    def save_weights(self, path: Path) -> None:
-        """Network config and weights only (an epoch end kept for averaging)."""
-        save_checkpoint(path, self.model, {"epoch": self.epoch})
+    def set_rng_state(self, state: dict[str, Any]) -> None:
+        pass
 
-    def resume(self) -> bool:
-        path = self.out / "last.pt"
-        if not path.exists():
-            return False
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        self.model.load_state_dict(ckpt["state_dict"])
-        self.opt.load_state_dict(ckpt["optimizer"])
-        self.sched.load_state_dict(ckpt["scheduler"])
-        self.epoch, self.step = ckpt["epoch"], ckpt["step"]
-        self.best_fde, self.train_seconds = ckpt["best_fde"], ckpt.get("train_seconds", 0.0)
-        self.lineage = ckpt.get("lineage", [])
-        torch.set_rng_state(ckpt["rng"])
-        return True
+    def train_batches(self, epoch: int, d: Dist) -> list[np.ndarray]:
+        return shard(batch_indices(self.train.num_agents(), self.cfg.batch_size, self.cfg.seed + epoch), d)
 
-    def log(self, record: dict) -> None:
-        with open(self.out / "log.jsonl", "a") as f:
-            f.write(json.dumps(record) + "\n")
+    def loss(self, model: nn.Module, idx: np.ndarray) -> tuple[torch.Tensor, int]:
+        batch = collate([self.train[int(i)] for i in idx])
+        modes, logits = run_model(model, batch)
+        t = to_torch(batch)
+        mask = t["fut_mask"] & t["agent_mask"][..., None]
+        loss, _ = joint_wta_loss(modes, logits, t["fut_xy"], mask, final_weight=self.cfg.final_weight,
+                                 final_reg_weight=self.cfg.final_reg_weight)
+        return loss, len(idx)
 
-    def train_epoch(self, dataset, batches: list[np.ndarray], skip: int) -> float:
-        """One pass over `batches` (scene indices); the first `skip` were done before a resume. Returns scenes/s."""
-        scenes, t0 = 0, time.time()
-        bar = tqdm(batches[skip:], desc=f"epoch {self.epoch}", initial=skip, total=len(batches))
-        for idx in bar:
-            batch = collate([dataset[int(i)] for i in idx])
-            modes, logits = run_model(self.model, batch)
-            t = to_torch(batch)
-            mask = t["fut_mask"] & t["agent_mask"][..., None]
-            loss, parts = joint_wta_loss(modes, logits, t["fut_xy"], mask, final_weight=self.cfg.final_weight,
-                                          final_reg_weight=self.cfg.final_reg_weight)
-            self.opt.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.grad_clip)
-            self.opt.step()
-            self.sched.step()
-            self.step += 1
-            scenes += batch.agent_mask.shape[0]
-            bar.set_postfix(loss=f"{parts['loss']:.3f}", lr=f"{self.sched.get_last_lr()[0]:.1e}")
-            if self.step % 50 == 0:
-                self.log({"step": self.step, "epoch": self.epoch, **parts, "lr": self.sched.get_last_lr()[0]})
-            if self.step % self.cfg.ckpt_every == 0:
-                self.train_seconds += time.time() - t0
-                scenes_rate = scenes / max(1e-9, time.time() - t0)
-                t0, scenes = time.time(), 0
-                self.save("last")
-                self.log({"step": self.step, "scenes_per_s": scenes_rate})
-        self.train_seconds += time.time() - t0
-        return scenes / max(1e-9, time.time() - t0)
+    def validate(self) -> dict[str, float]:
+        from model.data.dataset import iter_batches
+
+        return validate(self.net, iter_batches(self.val, 64, shuffle=False, seed=0)) if self.val is not None else {}
+
+
+def trainer(cfg: TrainConfig, out: Path, train: Any, val: Any, d: Dist | None = None,
+            val_recordings: list[str] | None = None) -> Harness:
+    """The harness of one baseline run in `out` (weight decay on every trainable parameter)."""
+    task = BaselineTask(cfg, train, val)
+    h = Harness(task, cfg, out, d, best_meta={"val_recordings": list(val_recordings or [])})
+    h.lineage = task.lineage
+    return h
+
+
+def fit(cfg: TrainConfig, out: Path, train: Any, val: Any, val_recordings: list[str], resume: bool) -> Path:
+    """Train (or resume) one baseline, in this process or in each of a torchrun group; returns the shippable
+    checkpoint out/baseline.pt (the best epoch; written by rank 0)."""
+    torch.set_num_threads(cfg.num_threads)
+    d = init_distributed()
+    try:
+        h = trainer(cfg, out, train, val, d, val_recordings)
+        if resume and h.resume() and d.main:
+            print(f"resumed at epoch {h.epoch} step {h.step}")
+        if d.main:
+            print(f"train scenes {len(train)}, val scenes {len(val)}, {h.steps_per_epoch} steps/epoch per process")
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+
+        def keep_weights(h: Harness, _: dict[str, float]) -> None:
+            if h.epoch > cfg.epochs - cfg.keep_epochs:
+                h.save(f"epoch_{h.epoch}.pt", training=False)
+
+        h.fit(on_epoch=keep_weights)
+        if d.main:
+            save_checkpoint(out / "baseline.pt", **shippable(load_checkpoint(out / "best.pt")))
+            print(f"best val minJointFDE {h.best:.3f}; shippable checkpoint {out / 'baseline.pt'}")
+        return out / "baseline.pt"
+    finally:
+        close_distributed(d)

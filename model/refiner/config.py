@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 from model import io_spec, paths
+from model.config_io import build, load_train_config
+from model.harness import TrainSettings
 
 Topology = Literal["none", "braid", "softbraid_tt", "full_static", "full"]
 TOPOLOGIES: tuple[Topology, ...] = ("none", "braid", "softbraid_tt", "full_static", "full")
@@ -64,29 +65,23 @@ class RefinerConfig:
 
 
 @dataclass(frozen=True)
-class TrainConfig:
-    """Training run: data locations, optimisation and bookkeeping."""
+class TrainConfig(TrainSettings):
+    """Training run: data locations, optimisation (the harness's fields, model.harness.TrainSettings, with the
+    refiner's defaults) and the refiner's training inputs and loss."""
 
+    epochs: int = 64
+    batch_size: int = 16
+    lr: float = 3e-4
+    warmup_steps: int = 500
+    grad_clip: float = 5.0
+    ckpt_every_steps: int = 500
     model: RefinerConfig = field(default_factory=RefinerConfig)
     cache_dir: str = str(paths.SCENE_CACHE)
     pred_dir: str = str(paths.BASELINE_PREDICTIONS)
     out_dir: str = "runs/refiner"
-    split: str = ""  # optional path to a split JSON; empty = model.data.split defaults
-    epochs: int = 64
-    batch_size: int = 16
-    lr: float = 3e-4
-    weight_decay: float = 1e-4
-    warmup_steps: int = 500
-    min_lr_ratio: float = 0.01
-    grad_clip: float = 5.0
     huber_beta: float = 1.0
     regress: Literal["all", "scored"] = "all"
-    ckpt_every_steps: int = 500
-    seed: int = 0
-    max_train_scenes: int = 0  # 0 = all (smoke runs use a few hundred)
-    max_val_scenes: int = 0
     fallback_modes: Literal["none", "physics", "gt_noise"] = "none"  # when a prediction file is missing
-    num_threads: int = 1
     # Input perturbation of the training modes (not of validation): with probability `augment_prob` per scene,
     # every (agent, mode) trajectory is scaled in speed by N(1, augment_speed_std) and rotated about the agent's
     # present position by N(0, augment_heading_std) rad. The baseline fits its own training scenes better than
@@ -130,26 +125,9 @@ class TrainConfig:
             )
 
 
-def _build(cls: type, values: dict[str, Any]) -> Any:
-    known = {f.name for f in fields(cls)}
-    unknown = set(values) - known
-    if unknown:
-        raise ValueError(f"unknown {cls.__name__} keys: {sorted(unknown)}")
-    return cls(**values)
-
-
 def load_config(path: str | Path, **overrides: Any) -> TrainConfig:
     """Read a TrainConfig JSON ({"model": {...}, ...}); non-None overrides replace top-level or model keys."""
-    raw = json.loads(Path(path).read_text())
-    model = _build(RefinerConfig, raw.pop("model", {}))
-    cfg: TrainConfig = _build(TrainConfig, {**raw, "model": model})
-    model_keys = {f.name for f in fields(RefinerConfig)}
-    unknown = set(overrides) - model_keys - {f.name for f in fields(TrainConfig)}
-    if unknown:
-        raise ValueError(f"unknown TrainConfig/RefinerConfig keys: {sorted(unknown)}")
-    top = {k: v for k, v in overrides.items() if v is not None and k not in model_keys}
-    sub = {k: v for k, v in overrides.items() if v is not None and k in model_keys}
-    return replace(cfg, **top, model=replace(cfg.model, **sub))
+    return load_train_config(TrainConfig, RefinerConfig, path, **overrides)
 
 
 def config_to_dict(cfg: TrainConfig | RefinerConfig) -> dict[str, Any]:
@@ -157,4 +135,4 @@ def config_to_dict(cfg: TrainConfig | RefinerConfig) -> dict[str, Any]:
 
 
 def refiner_config_from_dict(values: dict[str, Any]) -> RefinerConfig:
-    return _build(RefinerConfig, values)
+    return build(RefinerConfig, values)

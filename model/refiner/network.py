@@ -16,7 +16,6 @@ the history inputs and therefore cannot be exported under the contract).
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -242,24 +241,26 @@ INFERENCE_OVERRIDES = ("topology", "preselect_stride", "lane_topk", "tl_search_s
 def build_from_checkpoint(
     path: str | Path, overrides: dict[str, Any] | None = None
 ) -> tuple[ExportWrapper, dict[str, Any]]:
-    """best.pt / last.pt of `model.refiner.train` -> (eval-mode ExportWrapper, sidecar metadata).
+    """A refiner checkpoint (`model.harness` schema: best.pt / last.pt of a run, artifacts/refiner.pt) ->
+    (eval-mode ExportWrapper, sidecar metadata).
 
     overrides: inference-time changes of the trained configuration (`INFERENCE_OVERRIDES`, e.g. the topology
     computed once instead of per iteration), to measure what a cheaper algorithm costs in accuracy.
     """
-    state = torch.load(path, map_location="cpu", weights_only=False)
-    values = state["config"].get("model", state["config"])  # best.pt: RefinerConfig; last.pt: TrainConfig
+    from model.harness import load_checkpoint
+
+    state = load_checkpoint(path)
     bad = set(overrides or {}) - set(INFERENCE_OVERRIDES)
     if bad:
         raise ValueError(f"only {INFERENCE_OVERRIDES} can be overridden at inference, not {sorted(bad)}")
-    cfg = refiner_config_from_dict({**values, **(overrides or {})})
+    cfg = refiner_config_from_dict({**state["config"], **(overrides or {})})
     model = SRefiner(cfg)
-    model.load_state_dict(state["model"])
+    model.load_state_dict(state["state_dict"])
     meta = {
         "topology": cfg.topology,
         "reads_history": cfg.context,
         "refiner_config": asdict(cfg),
-        "training_run": _training_run(Path(path).parent / "config.json"),
+        "training_run": _training_run(state["meta"].get("train_config") or {}),
     }
     return ExportWrapper(model).eval(), meta
 
@@ -270,9 +271,6 @@ TRAINING_RUN_KEYS = (
 )
 
 
-def _training_run(config_json: Path) -> dict[str, Any]:
-    """The training inputs and schedule of the run a checkpoint came from (its run folder's config.json)."""
-    if not config_json.is_file():
-        return {}
-    cfg = json.loads(config_json.read_text())
-    return {k: cfg[k] for k in TRAINING_RUN_KEYS if k in cfg}
+def _training_run(train_config: dict[str, Any]) -> dict[str, Any]:
+    """The training inputs and schedule of the run a checkpoint came from (its meta.train_config)."""
+    return {k: train_config[k] for k in TRAINING_RUN_KEYS if k in train_config}

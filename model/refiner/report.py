@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model import paths
+from model import io_spec, paths
 from model.cli_args import add_data_args, parse_settings
 
 
@@ -83,7 +83,6 @@ def main(args: argparse.Namespace) -> int:
     from model.physics import physics_modes
     from model.refiner.data import Predictions
     from model.refiner.network import build_from_checkpoint
-    from model.torch_batch import REFINER_INPUTS
 
     torch.set_num_threads(args.threads)
     start = time.time()
@@ -112,7 +111,8 @@ def main(args: argparse.Namespace) -> int:
                     if preds is None:
                         raise SystemExit(f"{name} reads the baseline's mode embeddings: use --forecaster baseline")
                     extra["mode_embed"] = torch.from_numpy(preds.embeds(ids, batch.pose.shape[1]))
-                refined[name].update(model(*(feeds[n] for n in REFINER_INPUTS), **extra).numpy(), batch)
+                inputs = io_spec.REFINER_CONTRACT.feeds(feeds).values()
+                refined[name].update(model(*inputs, **extra).numpy(), batch)
     base = inputs.result()
     rows = {"input": base}
     for name, s in refined.items():

@@ -1,68 +1,38 @@
-"""Refiner training loop: AdamW + warmup/cosine, joint WTA Huber loss, per-epoch validation, resumable, DDP.
+"""Refiner training on the shared harness (`model.harness`): its modes, batches, joint WTA Huber loss and
+validation; the loop, AdamW + warm-up/cosine, DDP, checkpoints and resume are the harness's.
 
 Run one process (`srefiner train-refiner --config model/configs/refiner.json`) or several with
 `torchrun --nproc_per_node N -m tools.cli train-refiner ...` (gloo on CPU, nccl on GPU); batches are
-sharded by rank. Outputs in `out_dir`: last.pt (resume state), best.pt (+ best_metrics.json, config.json)
-chosen by validation minJointFDE, log.jsonl (one JSON object per line).
+sharded by rank. Outputs in `out_dir`: last.pt (resume state), best.pt (+ best_metrics.json; config.json at
+the start) chosen by validation minJointFDE, log.jsonl (one JSON object per line).
 """
 
 from __future__ import annotations
 
 import json
-import math
-import os
-import random
-import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-import torch.distributed as dist
 from torch import nn
-from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
-from model import metrics
+from model import io_spec, metrics
 from model.batching import batch_indices, subset_indices
 from model.data import split
 from model.data.dataset import SceneDataset
 from model.data.interaction import default_data_root
 from model.data.scene import SceneBatch, collate, hide_history
+from model.harness import Dist, Harness, close_distributed, init_distributed, lineage_of, load_checkpoint, shard
 from model.physics import predict_physics
 from model.refiner.config import TrainConfig, config_to_dict
 from model.refiner.data import Predictions, gt_noise_modes, perturb_modes
 from model.refiner.loss import refinement_loss
 from model.refiner.network import SRefiner
-from model.torch_batch import REFINER_INPUTS
 
-INPUTS = REFINER_INPUTS  # the ONNX contract's input names, in order
-
-
-@dataclass(frozen=True)
-class Dist:
-    rank: int = 0
-    world: int = 1
-    device: torch.device = torch.device("cpu")
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-
-def init_distributed() -> Dist:
-    """Join the torchrun process group when WORLD_SIZE > 1 (nccl with CUDA, else gloo)."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    cuda = torch.cuda.is_available()
-    if world == 1:
-        return Dist(device=torch.device("cuda" if cuda else "cpu"))
-    local = int(os.environ.get("LOCAL_RANK", "0"))
-    if cuda:
-        torch.cuda.set_device(local)
-    dist.init_process_group("nccl" if cuda else "gloo")
-    return Dist(dist.get_rank(), world, torch.device(f"cuda:{local}" if cuda else "cpu"))
+INPUTS = io_spec.REFINER_CONTRACT.input_names  # the ONNX contract's input names, in order
 
 
 class ModeSource:
@@ -99,20 +69,12 @@ class ModeSource:
         return gt_noise_modes(batch, self.cfg.model.modes, 1.0, self.rng)
 
 
-def shard_batches(
-    scenes: np.ndarray, counts: np.ndarray | None, batch_size: int, seed: int, d: Dist
-) -> list[np.ndarray]:
-    """Scene indices per batch of this rank; every rank gets the same number of batches.
-
-    With `counts` (agents per scene) the batches group similar agent counts in a seeded random order
-    (training); without, they follow `scenes` in order (validation).
-    """
+def scene_batches(scenes: np.ndarray, counts: np.ndarray | None, batch_size: int, seed: int) -> list[np.ndarray]:
+    """Scene indices per batch: with `counts` (agents per scene) similar agent counts together in a seeded
+    random order (training); without, `scenes` in order (validation)."""
     if counts is None:
-        batches = [scenes[i : i + batch_size] for i in range(0, len(scenes), batch_size)]
-    else:
-        batches = [scenes[b] for b in batch_indices(counts[scenes], batch_size, seed)]
-    per_rank = len(batches) // d.world if d.world > 1 else len(batches)
-    return batches[d.rank :: d.world][:per_rank]
+        return [scenes[i : i + batch_size] for i in range(0, len(scenes), batch_size)]
+    return [scenes[b] for b in batch_indices(counts[scenes], batch_size, seed)]
 
 
 def to_device(
@@ -132,93 +94,52 @@ def run_net(net: nn.Module, x: dict[str, torch.Tensor]) -> torch.Tensor:
     return net(*(x[k] for k in INPUTS), **extra)
 
 
-def make_optimizer(model: nn.Module, cfg: TrainConfig, total_steps: int) -> tuple[Any, Any]:
-    """AdamW (no decay on biases, norms, embeddings) and linear warmup + cosine decay per step."""
-    decay = [p for n, p in model.named_parameters() if p.dim() >= 2 and "iter_embed" not in n]
-    rest = [p for n, p in model.named_parameters() if not (p.dim() >= 2 and "iter_embed" not in n)]
-    opt = torch.optim.AdamW(
-        [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": rest, "weight_decay": 0.0}],
-        lr=cfg.lr,
-    )
-
-    def factor(step: int) -> float:
-        if step < cfg.warmup_steps:
-            return (step + 1) / cfg.warmup_steps
-        t = min(1.0, (step - cfg.warmup_steps) / max(1, total_steps - cfg.warmup_steps))
-        return cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * t))
-
-    return opt, torch.optim.lr_scheduler.LambdaLR(opt, factor)
+def decays(name: str, p: nn.Parameter) -> bool:
+    """Weight decay on weight matrices only (not on biases, norms or the iteration embedding)."""
+    return p.dim() >= 2 and "iter_embed" not in name
 
 
-class Trainer:
-    """Owns model, optimiser, data and bookkeeping of one run."""
+class RefinerTask:
+    """The refiner's part of a training run (`model.harness.Task`): network, batches, loss, validation."""
 
     def __init__(
-        self, cfg: TrainConfig, d: Dist, train_ds: SceneDataset, val_ds: SceneDataset | None
+        self, cfg: TrainConfig, train_ds: SceneDataset, val_ds: SceneDataset | None, device: torch.device
     ) -> None:
-        self.cfg, self.d = cfg, d
-        self.out = Path(cfg.out_dir)
+        self.cfg, self.device = cfg, device
         self.train_ds, self.val_ds = train_ds, val_ds
         self.train_scenes = subset_indices(len(train_ds), cfg.max_train_scenes, cfg.seed)
         self.agent_counts = train_ds.num_agents()
         self.modes = ModeSource(cfg, train_ds.recordings + (val_ds.recordings if val_ds else []))
         torch.manual_seed(cfg.seed)
-        self.net = SRefiner(cfg.model).to(d.device)
+        self.net = SRefiner(cfg.model).to(device)
+        self.lineage: list[dict[str, Any]] = []
         if cfg.init_checkpoint:
-            init = torch.load(cfg.init_checkpoint, map_location=d.device, weights_only=False)
-            self.net.load_state_dict(init["model"])
-        self.model: nn.Module = DistributedDataParallel(self.net) if d.world > 1 else self.net
-        self.steps_per_epoch = len(shard_batches(self.train_scenes, None, cfg.batch_size, 0, d))
-        self.opt, self.sched = make_optimizer(self.net, cfg, cfg.epochs * self.steps_per_epoch)
-        self.epoch, self.step, self.batch_in_epoch, self.best_fde = 0, 0, 0, math.inf
+            init = load_checkpoint(cfg.init_checkpoint, device)
+            self.net.load_state_dict(init["state_dict"])
+            self.lineage = lineage_of(init)
 
-    # --- state ---------------------------------------------------------------------------------------
-    def state(self) -> dict[str, Any]:
-        return {
-            "model": self.net.state_dict(),
-            "optimizer": self.opt.state_dict(),
-            "scheduler": self.sched.state_dict(),
-            "epoch": self.epoch,
-            "step": self.step,
-            "batch_in_epoch": self.batch_in_epoch,
-            "best_fde": self.best_fde,
-            "rng": {
-                "torch": torch.get_rng_state(),
-                "numpy": self.modes.rng.bit_generator.state,
-                "python": random.getstate(),
-            },
-            "config": config_to_dict(self.cfg),
-        }
+    def network_config(self) -> dict[str, Any]:
+        return config_to_dict(self.cfg.model)
 
-    def save(self, name: str = "last.pt") -> None:
-        if self.d.main:
-            self.out.mkdir(parents=True, exist_ok=True)
-            tmp = self.out / f".{name}.tmp"
-            torch.save(self.state(), tmp)
-            tmp.replace(self.out / name)
+    def rng_state(self) -> dict[str, Any]:
+        return {"numpy": self.modes.rng.bit_generator.state}
 
-    def resume(self) -> bool:
-        path = self.out / "last.pt"
-        if not path.exists():
-            return False
-        s = torch.load(path, map_location=self.d.device, weights_only=False)
-        self.net.load_state_dict(s["model"])
-        self.opt.load_state_dict(s["optimizer"])
-        self.sched.load_state_dict(s["scheduler"])
-        self.epoch, self.step, self.batch_in_epoch = s["epoch"], s["step"], s["batch_in_epoch"]
-        self.best_fde = s["best_fde"]
-        torch.set_rng_state(s["rng"]["torch"])
-        self.modes.rng.bit_generator.state = s["rng"]["numpy"]
-        random.setstate(s["rng"]["python"])
-        return True
+    def set_rng_state(self, state: dict[str, Any]) -> None:
+        self.modes.rng.bit_generator.state = state["numpy"]
 
-    def log(self, record: dict[str, Any]) -> None:
-        if self.d.main:
-            self.out.mkdir(parents=True, exist_ok=True)
-            with open(self.out / "log.jsonl", "a") as f:
-                f.write(json.dumps({"time": time.time(), **record}) + "\n")
+    def train_batches(self, epoch: int, d: Dist) -> list[np.ndarray]:
+        cfg = self.cfg
+        return shard(scene_batches(self.train_scenes, self.agent_counts, cfg.batch_size, cfg.seed + epoch), d)
 
-    # --- loop ----------------------------------------------------------------------------------------
+    def loss(self, model: nn.Module, idx: np.ndarray) -> tuple[torch.Tensor, int]:
+        cfg = self.cfg
+        batch, modes, emb = next(self.batches(self.train_ds, [idx], augment=True))
+        x = to_device(batch, modes, self.device, emb)
+        out = run_net(model, x)
+        loss = refinement_loss(out, x["fut_xy"], x["fut_mask"], x["agent_mask"], x["scored"], cfg.huber_beta,
+                               cfg.regress == "scored", cfg.final_weight)
+        return loss, len(batch.pose)
+
     def batches(
         self, ds: SceneDataset, idx: list[np.ndarray], augment: bool = False
     ) -> Iterator[tuple[SceneBatch, np.ndarray, np.ndarray | None]]:
@@ -233,105 +154,42 @@ class Trainer:
             emb = self.modes.preds.embeds(ids, batch.pose.shape[1]) if embed else None
             yield batch, self.modes(batch, ids, augment), emb
 
-    def train_epoch(self) -> dict[str, float]:
-        cfg = self.cfg
-        self.model.train()
-        seed = cfg.seed + self.epoch
-        idx = shard_batches(self.train_scenes, self.agent_counts, cfg.batch_size, seed, self.d)
-        idx = idx[self.batch_in_epoch :]
-        bar = tqdm(total=len(idx), desc=f"epoch {self.epoch}", disable=not self.d.main, leave=False)
-        t0, scenes, total = time.perf_counter(), 0, 0.0
-        for batch, modes, emb in self.batches(self.train_ds, idx, augment=True):
-            x = to_device(batch, modes, self.d.device, emb)
-            out = run_net(self.model, x)
-            loss = refinement_loss(
-                out,
-                x["fut_xy"],
-                x["fut_mask"],
-                x["agent_mask"],
-                x["scored"],
-                cfg.huber_beta,
-                cfg.regress == "scored",
-                cfg.final_weight,
-            )
-            self.opt.zero_grad(set_to_none=True)
-            loss.backward()
-            nn.utils.clip_grad_norm_(self.net.parameters(), cfg.grad_clip)
-            self.opt.step()
-            self.sched.step()
-            self.step += 1
-            self.batch_in_epoch += 1
-            scenes += len(batch.pose) * self.d.world
-            total += loss.item()
-            rate = scenes / (time.perf_counter() - t0)
-            bar.set_postfix(loss=f"{total / max(1, self.batch_in_epoch):.3f}", scenes_s=f"{rate:.1f}")
-            bar.update()
-            if self.step % 20 == 0:
-                self.log(
-                    {
-                        "kind": "train",
-                        "epoch": self.epoch,
-                        "step": self.step,
-                        "loss": loss.item(),
-                        "lr": self.sched.get_last_lr()[0],
-                        "scenes_per_s": rate,
-                    }
-                )
-            if cfg.ckpt_every_steps and self.step % cfg.ckpt_every_steps == 0:
-                self.save()
-        bar.close()
-        n = max(1, len(idx))
-        return {"loss": total / n, "scenes_per_s": scenes / max(1e-9, time.perf_counter() - t0)}
-
     @torch.no_grad()
     def validate(self) -> dict[str, float]:
-        """minJoint* of the refined and of the input modes on the validation scenes (rank 0 only)."""
-        if self.val_ds is None or not self.d.main:
+        """minJoint* of the refined and of the input modes on the validation scenes."""
+        if self.val_ds is None:
             return {}
+        was_training = self.net.training
         self.net.eval()
         scenes = subset_indices(len(self.val_ds), self.cfg.max_val_scenes, 0)
-        idx = shard_batches(scenes, None, self.cfg.batch_size, 0, Dist())
+        idx = scene_batches(scenes, None, self.cfg.batch_size, 0)
         sources = {"": None, "physics_": predict_physics} if self.cfg.val_physics else {"": None}
         acc = {p: (metrics.Accumulator(), metrics.Accumulator()) for p in sources}
         for batch, cached, emb in self.batches(self.val_ds, idx):
             for prefix, forecaster in sources.items():
                 modes = cached if forecaster is None else forecaster(batch.hist_xy, batch.hist_mask, batch.pose)
-                x = to_device(batch, modes, self.d.device, emb)
+                x = to_device(batch, modes, self.device, emb)
                 pred = run_net(self.net, x)[-1].cpu().numpy()
                 metrics.score_batch(acc[prefix][0], pred, batch)  # padded agents are never scored
                 metrics.score_batch(acc[prefix][1], modes, batch)
+        self.net.train(was_training)
         out: dict[str, float] = {}
         for prefix, (refined, given) in acc.items():
             out.update({f"{prefix}{k}": v for k, v in refined.result().items()})
             out.update({f"{prefix}input_{k}": v for k, v in given.result().items()})
         return out
 
-    def fit(self) -> dict[str, float]:
-        best: dict[str, float] = {}
-        while self.epoch < self.cfg.epochs:
-            train = self.train_epoch()
-            self.epoch += 1
-            self.batch_in_epoch = 0
-            val = self.validate()
-            self.log({"kind": "epoch", "epoch": self.epoch, "step": self.step, **train, **val})
-            if val and val["minJointFDE"] < self.best_fde:
-                self.best_fde = val["minJointFDE"]
-                best = {"epoch": self.epoch, "step": self.step, **val}
-                self._save_best(best)
-            self.save()
-            if self.d.main:
-                tqdm.write(json.dumps({"epoch": self.epoch, **train, **val}))
-        return best
 
-    def _save_best(self, best: dict[str, float]) -> None:
-        if not self.d.main:
-            return
-        self.out.mkdir(parents=True, exist_ok=True)
-        torch.save(
-            {"model": self.net.state_dict(), "config": config_to_dict(self.cfg.model)}, self.out / "best.pt"
-        )
-        (self.out / "best_metrics.json").write_text(json.dumps(best, indent=2))
-        (self.out / "config.json").write_text(json.dumps(config_to_dict(self.cfg), indent=2))
+def trainer(cfg: TrainConfig, d: Dist, train_ds: SceneDataset, val_ds: SceneDataset | None) -> Harness:
+    """The harness of one refiner run in cfg.out_dir."""
+    task = RefinerTask(cfg, train_ds, val_ds, d.device)
+    harness = Harness(task, cfg, Path(cfg.out_dir), d, decays=decays)
+    harness.lineage = task.lineage
+    return harness
+
+
+def _write_best(h: Harness, best: dict[str, float]) -> None:
+    (h.out / "best_metrics.json").write_text(json.dumps(best, indent=2))
 
 
 def load_datasets(cfg: TrainConfig, data_root: Path | None) -> tuple[SceneDataset, SceneDataset]:
@@ -350,13 +208,12 @@ def run(cfg: TrainConfig, resume: bool = False, data_root: Path | None = None) -
     d = init_distributed()
     try:
         train_ds, val_ds = load_datasets(cfg, data_root)
-        trainer = Trainer(cfg, d, train_ds, val_ds)
-        if resume and trainer.resume() and d.main:
-            tqdm.write(f"resumed from epoch {trainer.epoch} step {trainer.step}")
+        h = trainer(cfg, d, train_ds, val_ds)
+        if resume and h.resume() and d.main:
+            tqdm.write(f"resumed from epoch {h.epoch} step {h.step}")
         if d.main:
             (Path(cfg.out_dir)).mkdir(parents=True, exist_ok=True)
             (Path(cfg.out_dir) / "config.json").write_text(json.dumps(config_to_dict(cfg), indent=2))
-        return trainer.fit()
+        return h.fit(on_best=_write_best)
     finally:
-        if d.world > 1:
-            dist.destroy_process_group()
+        close_distributed(d)

@@ -13,7 +13,7 @@ from model.baseline.loss import joint_displacement, joint_final_displacement, jo
 from model.baseline.network import BaselineConfig, BaselineForecaster
 from model.baseline.train import run_model
 from model.data.scene import collate
-from model.torch_batch import BASELINE_INPUTS, to_torch
+from model.torch_batch import to_torch
 
 torch.set_num_threads(1)
 SMALL = BaselineConfig(width=32, heads=4, enc_layers=1, dec_layers=1)
@@ -40,7 +40,7 @@ def test_rotation_translation_equivariance(real_scenes):
     moved, rot = _transform(batch, 0.7, shift)
     with torch.no_grad():
         ref, logit_ref = run_model(model, batch)
-        out, logit_out = model(*(torch.from_numpy(moved[n]) for n in BASELINE_INPUTS))
+        out, logit_out = model(*(torch.from_numpy(moved[n]) for n in io_spec.BASELINE_CONTRACT.input_names))
     expected = ref.numpy() @ rot.T + shift
     m = batch.agent_mask
     np.testing.assert_allclose(out.numpy()[m], expected[m], atol=2e-3)

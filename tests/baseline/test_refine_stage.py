@@ -11,10 +11,9 @@ import torch
 
 from model import io_spec
 from model.baseline.network import BaselineConfig, BaselineForecaster, end_pose
-from model.baseline.train import load_initial_weights, run_model, trainable_parameters
+from model.baseline.train import freeze_all_but, load_initial_weights, run_model
 from model.data.scene import collate
 from model.export import export_onnx, parity_max_abs_err
-from model.torch_batch import BASELINE_INPUTS
 
 torch.set_num_threads(1)
 SMALL = BaselineConfig(width=32, heads=4, enc_layers=1, dec_layers=1)
@@ -69,7 +68,7 @@ def test_refined_forecast_turns_and_moves_with_the_scene(real_scenes):
     moved["pose"][..., 2] += theta
     with torch.no_grad():
         ref, _ = run_model(model, batch)
-        out, _ = model(*(torch.from_numpy(moved[n]) for n in BASELINE_INPUTS))
+        out, _ = model(*(torch.from_numpy(moved[n]) for n in io_spec.BASELINE_CONTRACT.input_names))
     m = batch.agent_mask
     np.testing.assert_allclose(out.numpy()[m], (ref.numpy() @ rot.T + shift)[m], atol=2e-3)
 
@@ -97,18 +96,18 @@ def test_initial_weights_may_lack_only_the_refine_stage():
 
 def test_train_only_freezes_everything_else():
     model = BaselineForecaster(REFINE)
-    chosen = trainable_parameters(model, "refine.")
+    freeze_all_but(model, "refine.")
     names = {n for n, p in model.named_parameters() if p.requires_grad}
     assert names and all(n.startswith("refine.") for n in names)
-    assert len(chosen) == len(names) < len(list(model.parameters()))
+    assert len(names) < len(list(model.parameters()))
     with pytest.raises(ValueError, match="matches no parameter"):
-        trainable_parameters(model, "nonexistent.")
+        freeze_all_but(model, "nonexistent.")
 
 
 def test_refine_stage_exports_to_onnx_with_parity(real_scenes, tmp_path):
     model = _active_refiner()
-    inputs = {k: v for k, v in collate(real_scenes[:2]).as_dict().items() if k in BASELINE_INPUTS}
+    inputs = {k: v for k, v in collate(real_scenes[:2]).as_dict().items() if k in io_spec.BASELINE_CONTRACT.input_names}
     path = tmp_path / "baseline.onnx"
     export_onnx(model, io_spec.BASELINE_CONTRACT, inputs, path, {"version": "test"})
-    other = {k: v for k, v in collate(real_scenes[2:7]).as_dict().items() if k in BASELINE_INPUTS}
+    other = {k: v for k, v in collate(real_scenes[2:7]).as_dict().items() if k in io_spec.BASELINE_CONTRACT.input_names}
     assert parity_max_abs_err(model, io_spec.BASELINE_CONTRACT, path, other) < 1e-3

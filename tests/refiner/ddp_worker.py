@@ -12,8 +12,9 @@ import torch
 import torch.distributed as dist
 
 from model.data.dataset import SceneDataset
+from model.harness import init_distributed
 from model.refiner.config import RefinerConfig, TrainConfig
-from model.refiner.train import Trainer, init_distributed
+from model.refiner.train import trainer as make_trainer
 
 
 def main(cache_dir: str, recording: str, out_dir: str) -> None:
@@ -32,10 +33,10 @@ def main(cache_dir: str, recording: str, out_dir: str) -> None:
         fallback_modes="physics",
     )
     d = init_distributed()
-    trainer = Trainer(cfg, d, SceneDataset(Path(cache_dir), [recording]), None)
-    initial = [p.detach().clone() for p in trainer.net.parameters()]
+    trainer = make_trainer(cfg, d, SceneDataset(Path(cache_dir), [recording]), None)
+    initial = [p.detach().clone() for p in trainer.task.net.parameters()]
     stats = trainer.train_epoch()
-    params = [p.detach() for p in trainer.net.parameters()]
+    params = [p.detach() for p in trainer.task.net.parameters()]
     torch.save(
         {"initial": initial, "final": params, "steps": trainer.step, **stats},
         Path(out_dir) / f"rank{d.rank}.pt",

@@ -12,8 +12,9 @@ import torch
 from helpers import SMALL_RECORDING, free_port
 
 from model.data.dataset import SceneDataset
+from model.harness import Dist, load_checkpoint
 from model.refiner.config import RefinerConfig, TrainConfig
-from model.refiner.train import Dist, Trainer
+from model.refiner.train import trainer as make_trainer
 
 REPO = Path(__file__).resolve().parents[2]
 RECORDING = SMALL_RECORDING
@@ -45,25 +46,31 @@ def _cfg(cache_dir: Path, out: Path, **kw) -> TrainConfig:
 def test_epoch_validate_checkpoint_and_resume(cache_dir, tmp_path):
     ds = SceneDataset(cache_dir, [RECORDING])
     cfg = _cfg(cache_dir, tmp_path)
-    trainer = Trainer(cfg, Dist(), ds, ds)
+    trainer = make_trainer(cfg, Dist(), ds, ds)
     stats = trainer.train_epoch()
     trainer.epoch += 1
     trainer.batch_in_epoch = 0
-    val = trainer.validate()
+    val = trainer.task.validate()
     trainer.save()
     assert stats["scenes_per_s"] > 0 and trainer.step == 2
     assert val["scenes"] == 8 and 0 < val["minJointFDE"] < 50 and "input_minJointFDE" in val
-    resumed = Trainer(cfg, Dist(), ds, ds)
+    resumed = make_trainer(cfg, Dist(), ds, ds)
     assert resumed.resume()
     assert (resumed.epoch, resumed.step) == (1, 2)
-    for a, b in zip(trainer.net.parameters(), resumed.net.parameters(), strict=True):
+    for a, b in zip(trainer.task.net.parameters(), resumed.task.net.parameters(), strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
     assert resumed.sched.get_last_lr() == trainer.sched.get_last_lr()
-    best = resumed.fit()
+    assert resumed.task.modes.rng.bit_generator.state == trainer.task.modes.rng.bit_generator.state
+    best = resumed.fit(on_best=lambda h, b: (h.out / "best_metrics.json").write_text("{}"))
     assert (
         best["epoch"] == 2 and (tmp_path / "best.pt").exists() and (tmp_path / "best_metrics.json").exists()
     )
     assert (tmp_path / "log.jsonl").read_text().count('"kind": "epoch"') == 1
+    shipped = load_checkpoint(tmp_path / "best.pt")  # the one schema, weights-only
+    assert set(shipped) == {"config", "state_dict", "meta"} and "train_state" not in shipped["meta"]
+    assert shipped["config"]["dim"] == cfg.model.dim and shipped["meta"]["epoch"] == 2
+    assert shipped["meta"]["train_config"]["epochs"] == 2
+    assert shipped["meta"]["val_metrics"]["minJointFDE"] == best["minJointFDE"]
 
 
 @pytest.mark.integration
@@ -146,14 +153,15 @@ def test_physics_inputs_mixed_per_scene_and_never_in_validation(real_scenes, tmp
 
 def test_init_checkpoint_starts_from_its_weights_and_val_physics_is_logged(cache_dir, tmp_path):
     ds = SceneDataset(cache_dir, [RECORDING])
-    first = Trainer(_cfg(cache_dir, tmp_path / "a"), Dist(), ds, ds)
+    first = make_trainer(_cfg(cache_dir, tmp_path / "a"), Dist(), ds, ds)
     first.train_epoch()
     first.save()
     cfg = _cfg(cache_dir, tmp_path / "b", init_checkpoint=str(tmp_path / "a" / "last.pt"), val_physics=True)
-    second = Trainer(cfg, Dist(), ds, ds)
-    for a, b in zip(first.net.parameters(), second.net.parameters(), strict=True):
+    second = make_trainer(cfg, Dist(), ds, ds)
+    for a, b in zip(first.task.net.parameters(), second.task.net.parameters(), strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
-    val = second.validate()
+    assert [run["step"] for run in second.lineage] == [2]  # the run it started from is recorded
+    val = second.task.validate()
     # fallback_modes="physics" with no cached predictions: both sections refine the same physics modes
     assert val["physics_input_minJointFDE"] == val["input_minJointFDE"] > 0
     assert val["physics_minJointFDE"] == pytest.approx(val["minJointFDE"], rel=1e-6)
