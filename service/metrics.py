@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from wsgiref.simple_server import WSGIServer
+
 from prometheus_client import Counter, Gauge, Histogram, start_http_server
 
 # seconds: 0.5 ms .. 2.5 s, dense around the 1-20 ms budget
@@ -94,7 +96,14 @@ def agent_bucket(n: int) -> str:
     return AGENT_BUCKETS[-1][1]
 
 
-def serve_metrics(host: str, port: int) -> tuple[object, int]:
-    """Start the /metrics HTTP endpoint on a daemon thread; returns (server, bound port)."""
+def serve_metrics(host: str, port: int) -> tuple[WSGIServer, int]:
+    """Start the /metrics HTTP endpoint on a daemon thread; returns (server, bound port). Stop it with
+    `stop_metrics`."""
     server, _thread = start_http_server(port, addr=host)
     return server, int(server.server_port)
+
+
+def stop_metrics(server: WSGIServer) -> None:
+    """Stop serving /metrics and close its listening socket."""
+    server.shutdown()
+    server.server_close()

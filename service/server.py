@@ -17,6 +17,7 @@ import logging
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from wsgiref.simple_server import WSGIServer
 
 import grpc
 import onnxruntime as ort
@@ -65,7 +66,7 @@ class RefinerServer:
         self.health_port: int | None = None
         self._health_server: grpc.aio.Server | None = None
         self.metrics_port: int | None = None
-        self._metrics_server: object | None = None
+        self._metrics_server: WSGIServer | None = None
         self._server: grpc.aio.Server | None = None
         self._loading: asyncio.Task[None] | None = None
         self._stopped = asyncio.Event()
@@ -193,5 +194,5 @@ class RefinerServer:
         self.executor.shutdown(wait=False, cancel_futures=True)
         self.decoder.shutdown(wait=False, cancel_futures=True)
         if self._metrics_server is not None:
-            self._metrics_server.shutdown()  # type: ignore[attr-defined]
+            m.stop_metrics(self._metrics_server)
         log.info("stopped after %.2f s drain", time.monotonic() - t0)

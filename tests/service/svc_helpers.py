@@ -43,8 +43,17 @@ def start_subprocess_server(model_dir, metrics_port: int, *flags: str, drain_del
             return proc, port
         if not line and proc.poll() is not None:
             break
-    proc.kill()
+    stop_subprocess(proc)
     raise AssertionError("server did not become ready")
+
+
+def stop_subprocess(proc: subprocess.Popen) -> None:
+    """Kill it if it still runs, reap it and close its output pipe (every test's finally)."""
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait()
+    if proc.stdout is not None:
+        proc.stdout.close()
 
 
 def scrape(metrics_port: int, pattern: str) -> float:
@@ -52,6 +61,22 @@ def scrape(metrics_port: int, pattern: str) -> float:
     text = urllib.request.urlopen(f"http://127.0.0.1:{metrics_port}/metrics", timeout=5).read().decode()
     m = re.search(rf"^{pattern} (\S+)$", text, re.M)
     return float(m.group(1)) if m else 0.0
+
+
+class Gate:
+    """Holds every batch of one model on the executor until `open()`; `entered` is set once one is held."""
+
+    def __init__(self) -> None:
+        self.entered = threading.Event()
+        self._open = threading.Event()
+
+    def open(self) -> None:
+        self._open.set()
+
+    def wait(self) -> None:
+        self.entered.set()
+        if not self._open.wait(30):
+            raise TimeoutError("the test never opened the gate")
 
 
 class ServerThread:
@@ -65,6 +90,7 @@ class ServerThread:
         self.port = self.call(self.server.start())
         self.channel = grpc.insecure_channel(f"127.0.0.1:{self.port}", channel_options())
         self.stub = pb_grpc.RefinerServiceStub(self.channel)
+        self.gates: list[Gate] = []
 
     @staticmethod
     async def _make(cfg: ServiceConfig) -> RefinerServer:
@@ -88,11 +114,29 @@ class ServerThread:
 
         onnx_model.run = slow
 
+    def hold(self, model: str) -> Gate:
+        """Every `model` batch waits on the returned gate before it runs (events, not timing, order a test)."""
+        gate = Gate()
+        onnx_model = getattr(self.server.state.engine, model)
+        run = onnx_model.run
+
+        def held(feeds):  # noqa: ANN001
+            gate.wait()
+            return run(feeds)
+
+        onnx_model.run = held
+        self.gates.append(gate)
+        return gate
+
     def close(self) -> None:
+        for gate in self.gates:  # a failed test must not leave a batch held
+            gate.open()
         self.channel.close()
         self.call(self.server.stop())
         self.loop.call_soon_threadsafe(self.loop.stop)
         self.thread.join(5)
+        if not self.thread.is_alive():
+            self.loop.close()
 
 
 def metric(name: str, **labels: str) -> float:

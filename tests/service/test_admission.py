@@ -122,11 +122,10 @@ def test_busy_server_sheds_before_decoding(make_server):
     before = metric("srefiner_rejections_total", reason="busy")
     first = srv.stub.Refine.future(req, timeout=10)
     _wait_running(srv)
-    t0 = time.monotonic()
     with pytest.raises(grpc.RpcError) as e:
         srv.stub.Refine(req, timeout=10)
     assert e.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED and "busy" in e.value.details()
-    assert time.monotonic() - t0 < 0.1
+    assert not first.done()  # shed while the batch ahead still runs (0.3 s): at once, not after it
     assert first.result().results[0].status.code == 0
     assert metric("srefiner_rejections_total", reason="busy") == before + 1
 

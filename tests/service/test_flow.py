@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 import urllib.request
 from concurrent.futures import ThreadPoolExecutor
@@ -30,36 +31,40 @@ def _wait(cond, timeout: float = 5.0) -> None:  # noqa: ANN001
         time.sleep(0.01)
 
 
+def _idle() -> bool:
+    return metric("srefiner_queue_depth") == 0 and metric("srefiner_inflight_requests") == 0
+
+
 def test_full_queue_is_resource_exhausted_at_once(make_server):
     srv = make_server(max_queue=2)
-    srv.slow_down("refiner", 0.4)
+    gate = srv.hold("refiner")
     before = metric("srefiner_rejections_total", reason="queue_full")
     running = srv.stub.Refine.future(REQ, timeout=10)
-    _wait(lambda: metric("srefiner_queue_depth") == 0 and metric("srefiner_inflight_requests") >= 1)
-    time.sleep(0.05)  # the first batch is on the executor now
+    assert gate.entered.wait(5)  # the first batch is on the executor, held there
     queued = [srv.stub.Refine.future(REQ, timeout=10) for _ in range(2)]
     _wait(lambda: metric("srefiner_queue_depth") == 2)
-    t0 = time.monotonic()
     with pytest.raises(grpc.RpcError) as e:
         srv.stub.Refine(REQ, timeout=10)
     assert e.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED
-    assert time.monotonic() - t0 < 0.2
+    assert not running.done()  # refused while the batch ahead is still held: at once, not after it
     assert metric("srefiner_rejections_total", reason="queue_full") == before + 1
+    gate.open()
     assert all(f.result().results[0].status.code == 0 for f in [running, *queued])
 
 
 def test_deadline_expired_in_queue_is_dropped_not_run(make_server):
     srv = make_server()
-    srv.slow_down("refiner", 0.4)
+    gate = srv.hold("refiner")
     before_deadline, before_ran = metric("srefiner_rejections_total", reason="deadline"), _ran()
     first = srv.stub.Refine.future(REQ, timeout=10)
-    time.sleep(0.05)
-    with pytest.raises(grpc.RpcError) as e:
+    assert gate.entered.wait(5)
+    with pytest.raises(grpc.RpcError) as e:  # queued behind the held batch until its deadline passes
         srv.stub.Refine(REQ, timeout=0.15)
     assert e.value.code() == grpc.StatusCode.DEADLINE_EXCEEDED
+    gate.open()
     first.result()
     _wait(lambda: metric("srefiner_rejections_total", reason="deadline") == before_deadline + 1)
-    time.sleep(0.1)
+    _wait(_idle)
     assert _ran() == before_ran + 1  # only the first request's batch ran
     assert metric("srefiner_requests_total", method="Refine", code="DEADLINE_EXCEEDED") >= 1
 
@@ -69,12 +74,10 @@ def test_deadline_that_cannot_be_met_is_refused_without_running(make_server):
     srv.slow_down("refiner", 0.3)
     srv.stub.Refine(REQ, timeout=10)  # teaches the cost model that this batch takes ~0.3 s
     before, before_ran = metric("srefiner_rejections_total", reason="deadline"), _ran()
-    t0 = time.monotonic()
     with pytest.raises(grpc.RpcError) as e:  # idle server, fresh estimate 0.3 s > 0.2 s: dropped at dequeue
         srv.stub.Refine(REQ, timeout=0.2)
     assert e.value.code() == grpc.StatusCode.DEADLINE_EXCEEDED
     assert "estimated" in e.value.details()  # the server refused it, the client deadline did not fire
-    assert time.monotonic() - t0 < 0.15
     first = srv.stub.Refine.future(REQ, timeout=10)
     _wait(lambda: srv.server.state.refine.ahead_s() > 0)
     with pytest.raises(grpc.RpcError) as e:  # work running ahead: refused at admission
@@ -87,16 +90,17 @@ def test_deadline_that_cannot_be_met_is_refused_without_running(make_server):
 
 def test_cancelled_call_is_dropped(make_server):
     srv = make_server()
-    srv.slow_down("refiner", 0.4)
+    gate = srv.hold("refiner")
     before_c, before_ran = metric("srefiner_rejections_total", reason="cancelled"), _ran()
     first = srv.stub.Refine.future(REQ, timeout=10)
-    time.sleep(0.05)
+    assert gate.entered.wait(5)
     second = srv.stub.Refine.future(REQ, timeout=10)
     _wait(lambda: metric("srefiner_queue_depth") == 1)
     assert second.cancel()
+    gate.open()
     first.result()
     _wait(lambda: metric("srefiner_rejections_total", reason="cancelled") == before_c + 1)
-    time.sleep(0.5)
+    _wait(_idle)
     assert _ran() == before_ran + 1
     assert metric("srefiner_requests_total", method="Refine", code="CANCELLED") >= 1
 
@@ -112,13 +116,13 @@ def _health(channel, service: str) -> int:
 def test_health_not_serving_until_warm_then_not_serving_on_drain(make_server, monkeypatch):
     from service import engine
 
-    load = engine.Engine.load
+    load, loading = engine.Engine.load, threading.Event()
 
-    def slow_load(*args):  # noqa: ANN002
-        time.sleep(0.5)
+    def held_load(*args):  # noqa: ANN002
+        assert loading.wait(30), "the test never let the models load"
         return load(*args)
 
-    monkeypatch.setattr(engine.Engine, "load", staticmethod(slow_load))
+    monkeypatch.setattr(engine.Engine, "load", staticmethod(held_load))
     srv = make_server(ready=False, drain_delay_s=0.6)
     ch = srv.channel
     assert _health(ch, "") == NOT_SERVING
@@ -128,6 +132,7 @@ def test_health_not_serving_until_warm_then_not_serving_on_drain(make_server, mo
     with pytest.raises(grpc.RpcError) as e:
         srv.stub.Refine(REQ, timeout=5)
     assert e.value.code() == grpc.StatusCode.UNAVAILABLE
+    loading.set()
     srv.wait_ready()
     assert _health(ch, "") == SERVING and _health(ch, "srefiner.v1.RefinerService") == SERVING
     assert metric("srefiner_ready") == 1
@@ -213,10 +218,8 @@ def test_bounded_concurrent_load_batches_requests(server):
     reqs = [
         pb.RefineRequest(scenes=[synthetic_scene(f"c{i}", agents=2 + i % 30, seed=i)]) for i in range(160)
     ]
-    t0 = time.monotonic()
     with ThreadPoolExecutor(8) as pool:
         results = list(pool.map(lambda r: server.stub.Refine(r, timeout=10), reqs))
-    assert time.monotonic() - t0 < 30
     assert all(r.results[0].status.code == 0 for r in results)
     assert [len(r.results[0].agents) for r in results] == [2 + i % 30 for i in range(160)]
     assert _ran() - before_batches < 160  # micro-batching merged concurrent requests

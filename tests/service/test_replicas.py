@@ -11,7 +11,7 @@ import time
 
 import grpc
 import pytest
-from svc_helpers import free_port, scrape, start_subprocess_server, synthetic_scene
+from svc_helpers import free_port, scrape, start_subprocess_server, stop_subprocess, synthetic_scene
 
 from service._proto import refiner_pb2 as pb
 from service._proto import refiner_pb2_grpc as pb_grpc
@@ -31,9 +31,7 @@ def replicas(model_dir):  # noqa: ANN001, ANN201
         yield started
     finally:
         for proc, _, _ in started:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+            stop_subprocess(proc)
 
 
 def _channel(replicas) -> grpc.Channel:  # noqa: ANN001

@@ -8,7 +8,7 @@ import time
 
 import grpc
 from grpc_health.v1 import health_pb2, health_pb2_grpc
-from svc_helpers import free_port, scrape, start_subprocess_server, synthetic_scene
+from svc_helpers import free_port, scrape, start_subprocess_server, stop_subprocess, synthetic_scene
 
 from service._proto import refiner_pb2 as pb
 from service._proto import refiner_pb2_grpc as pb_grpc
@@ -54,9 +54,7 @@ def test_sigterm_drains_admitted_requests(model_dir):
         assert "stopped" in out
         ch.close()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        stop_subprocess(proc)
 
 
 def test_requests_during_the_drain_get_unavailable_never_cancelled(model_dir):
@@ -93,6 +91,4 @@ def test_requests_during_the_drain_get_unavailable_never_cancelled(model_dir):
         assert set(codes) <= {"OK", "UNAVAILABLE"}, sorted(set(codes))
         assert codes.count("OK") > 10 and codes.count("UNAVAILABLE") > 10
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        stop_subprocess(proc)
