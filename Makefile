@@ -37,6 +37,7 @@ MYPY_STRICT := model/io_spec.py service
 
 lint: install
 	$(BIN)/ruff check model service tools tests scripts
+	$(BIN)/ruff format --check model service tools tests scripts
 	$(BIN)/python -m mypy --strict $(MYPY_STRICT)
 
 serve: install

@@ -97,9 +97,7 @@ def export_onnx(
     names = ([i.name for i in proto.graph.input], [o.name for o in proto.graph.output])
     want = (list(contract.input_names), [t.name for t in contract.outputs])
     if names != want:  # the TorchScript exporter silently drops inputs that forward() does not use
-        raise ValueError(
-            f"{contract.name}: exported I/O {names} != contract {want} (unused inputs are dropped)"
-        )
+        raise ValueError(f"{contract.name}: exported I/O {names} != contract {want} (unused inputs are dropped)")
     sidecar = sidecar_dict(contract, path, metadata)
     path.with_suffix(".json").write_text(json.dumps(sidecar, indent=2, sort_keys=True, default=str) + "\n")
     return sidecar
@@ -205,13 +203,16 @@ def run(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("export", help="export baseline/refiner checkpoints to ONNX + sidecar JSON")
-    p.add_argument(
-        "--baseline-ckpt", help="baseline checkpoint (model.baseline.network.build_from_checkpoint)"
-    )
+    p.add_argument("--baseline-ckpt", help="baseline checkpoint (model.baseline.network.build_from_checkpoint)")
     p.add_argument("--refiner-ckpt", help="refiner checkpoint (model.refiner.network.build_from_checkpoint)")
-    p.add_argument("--refiner-override", action="append", default=[], metavar="KEY=JSON",
-                   help="inference-time change of the refiner (model.refiner.network.INFERENCE_OVERRIDES), e.g. "
-                        "topology=full_static: the topology computed once, measured in README 'Fast refinement'")
+    p.add_argument(
+        "--refiner-override",
+        action="append",
+        default=[],
+        metavar="KEY=JSON",
+        help="inference-time change of the refiner (model.refiner.network.INFERENCE_OVERRIDES), e.g. "
+        "topology=full_static: the topology computed once, measured in README 'Fast refinement'",
+    )
     p.add_argument("--out", default=str(paths.ARTIFACTS), help="output directory (default: artifacts/)")
     p.add_argument("--atol", type=float, default=1e-3, help="max allowed onnxruntime-vs-torch abs error (m)")
     p.set_defaults(func=run)

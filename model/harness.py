@@ -293,8 +293,16 @@ class Harness:
             bar.update()
             if self.step % 20 == 0:
                 lr = self.sched.get_last_lr()[0]
-                self.log({"kind": "train", "epoch": self.epoch, "step": self.step, "loss": loss.item(), "lr": lr,
-                          "scenes_per_s": rate})
+                self.log(
+                    {
+                        "kind": "train",
+                        "epoch": self.epoch,
+                        "step": self.step,
+                        "loss": loss.item(),
+                        "lr": lr,
+                        "scenes_per_s": rate,
+                    }
+                )
             if cfg.ckpt_every_steps and self.step % cfg.ckpt_every_steps == 0:
                 self.save()
         bar.close()
@@ -316,8 +324,16 @@ class Harness:
             self.epoch += 1
             self.batch_in_epoch = 0
             val = self.task.validate() if self.d.main else {}
-            self.log({"kind": "epoch", "epoch": self.epoch, "step": self.step, "train_seconds": self.train_seconds,
-                      **train, **val})
+            self.log(
+                {
+                    "kind": "epoch",
+                    "epoch": self.epoch,
+                    "step": self.step,
+                    "train_seconds": self.train_seconds,
+                    **train,
+                    **val,
+                }
+            )
             if val and val[self.best_key] < self.best:
                 self.best = val[self.best_key]
                 best = {"epoch": self.epoch, "step": self.step, **val}

@@ -103,8 +103,7 @@ class ModelContract:
     def dynamic_axes(self) -> dict[str, dict[int, str]]:
         """`torch.onnx.export` style dynamic-axes map for every tensor."""
         return {
-            t.name: {i: a for i, a in enumerate(t.axes) if isinstance(a, str)}
-            for t in (*self.inputs, *self.outputs)
+            t.name: {i: a for i, a in enumerate(t.axes) if isinstance(a, str)} for t in (*self.inputs, *self.outputs)
         }
 
 

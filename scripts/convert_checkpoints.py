@@ -33,8 +33,12 @@ def _train_state(old: dict[str, Any]) -> dict[str, Any]:
         rng_new = {"torch": rng["torch"], "python": rng["python"], "task": {"numpy": rng["numpy"]}}
     else:  # baseline: the torch state only
         rng_new = {"torch": rng, "python": random.getstate(), "task": {}}
-    return {"optimizer": old["optimizer"], "scheduler": old["scheduler"],
-            "batch_in_epoch": old.get("batch_in_epoch", 0), "rng": rng_new}
+    return {
+        "optimizer": old["optimizer"],
+        "scheduler": old["scheduler"],
+        "batch_in_epoch": old.get("batch_in_epoch", 0),
+        "rng": rng_new,
+    }
 
 
 def convert(old: dict[str, Any], path: Path) -> dict[str, Any]:

@@ -50,20 +50,55 @@ def main() -> int:
             path = Path(tmp) / "scenes.pb"
             path.write_bytes(pb.RefineRequest(scenes=scenes).SerializeToString())
             for c in args.concurrency:
-                run = subprocess.run([str(CPP), "--target", target, "--in", str(path), "--bench", str(args.requests),
-                                      "--concurrency", str(c), "--deadline-ms", "5000"],
-                                     capture_output=True, text=True, check=True)
+                run = subprocess.run(
+                    [
+                        str(CPP),
+                        "--target",
+                        target,
+                        "--in",
+                        str(path),
+                        "--bench",
+                        str(args.requests),
+                        "--concurrency",
+                        str(c),
+                        "--deadline-ms",
+                        "5000",
+                    ],
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
                 cpp = json.loads(run.stdout)
                 py = asyncio.run(run_load(target, reqs, c, 600.0, 5.0, max_requests=args.requests))
-                rows.append({"concurrency": c, "cpp": cpp,
-                             "python": {"requests": py["requests"], "ok": py["ok_requests"], "wall_s": py["wall_s"],
-                                        "errors": py["errors"]} | {f"{k}_ms": v for k, v in py["latency_ms"].items()}})
+                rows.append(
+                    {
+                        "concurrency": c,
+                        "cpp": cpp,
+                        "python": {
+                            "requests": py["requests"],
+                            "ok": py["ok_requests"],
+                            "wall_s": py["wall_s"],
+                            "errors": py["errors"],
+                        }
+                        | {f"{k}_ms": v for k, v in py["latency_ms"].items()},
+                    }
+                )
                 print(json.dumps(rows[-1]))
     finally:
         proc.terminate()
         proc.wait(timeout=60)
-    args.out.write_text(json.dumps({"recording": RECORDING, "scenes_per_request": 1, "server": "srefiner serve "
-                                    "--inference-workers 2 (shipped models)", "rows": rows}, indent=2) + "\n")
+    args.out.write_text(
+        json.dumps(
+            {
+                "recording": RECORDING,
+                "scenes_per_request": 1,
+                "server": "srefiner serve --inference-workers 2 (shipped models)",
+                "rows": rows,
+            },
+            indent=2,
+        )
+        + "\n"
+    )
     return 0
 
 

@@ -104,8 +104,11 @@ def main() -> int:
     p.add_argument("--data-root", type=Path, default=ia.default_data_root())
     args = p.parse_args()
     loc = SMALL_RECORDING.split("/")[0]
-    xy = slice_tracks(ia.track_path(args.data_root, SMALL_RECORDING),
-                      FIXTURE_ROOT / "recorded_trackfiles" / f"{SMALL_RECORDING}.csv.gz", FRAMES)
+    xy = slice_tracks(
+        ia.track_path(args.data_root, SMALL_RECORDING),
+        FIXTURE_ROOT / "recorded_trackfiles" / f"{SMALL_RECORDING}.csv.gz",
+        FRAMES,
+    )
     keep = lanelets_near(ia.map_path(args.data_root, loc), xy, io_spec.SCENE_LANE_RADIUS)
     crop_osm(ia.map_path(args.data_root, loc), FIXTURE_ROOT / "maps" / f"{loc}.osm.gz", keep)
     with tempfile.TemporaryDirectory() as tmp:

@@ -46,10 +46,25 @@ def start_server(cpu: int | None, workers: int = 1) -> tuple[subprocess.Popen, i
     """`srefiner serve` (shipped models) pinned to `cpu` (None: not pinned) with `workers` inference workers;
     returns (process, gRPC port, metrics port) once it is ready."""
     pin = ["taskset", "-c", str(cpu)] if cpu is not None else []
-    cmd = [*pin, str(ROOT / ".venv/bin/srefiner"), "serve", "--port", "0", "--metrics-port", "0",
-           "--inference-workers", str(workers)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
-                            env={**os.environ, "OMP_NUM_THREADS": "1"})
+    cmd = [
+        *pin,
+        str(ROOT / ".venv/bin/srefiner"),
+        "serve",
+        "--port",
+        "0",
+        "--metrics-port",
+        "0",
+        "--inference-workers",
+        str(workers),
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=ROOT,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
     port = metrics = None
     for line in proc.stdout:  # type: ignore[union-attr]
         if m := re.search(r"listening on 127\.0\.0\.1:(\d+) \(metrics (\d+)\)", line):
@@ -128,10 +143,15 @@ def step_maximal(port: int) -> dict:
     first_ok = next((a["at_s"] for a in after if a["ok"]), None)
     ch.close()
     return {
-        "maximal_request": {"scenes": len(res.results), "agents": io_spec.MAX_AGENTS_PER_REQUEST,
-                            "agent_lane_pairs": io_spec.MAX_AGENT_LANE_PAIRS_PER_REQUEST,
-                            "ok_scenes": sum(r.status.code == 0 for r in res.results), "seconds": round(big_s, 3),
-                            "predict_seconds": round(predict_s, 3), "bytes": len(big)},
+        "maximal_request": {
+            "scenes": len(res.results),
+            "agents": io_spec.MAX_AGENTS_PER_REQUEST,
+            "agent_lane_pairs": io_spec.MAX_AGENT_LANE_PAIRS_PER_REQUEST,
+            "ok_scenes": sum(r.status.code == 0 for r in res.results),
+            "seconds": round(big_s, 3),
+            "predict_seconds": round(predict_s, 3),
+            "bytes": len(big),
+        },
         "after": after,
         "first_ok_after_s": first_ok,
         "all_ok": all(a["ok"] for a in after),
@@ -207,8 +227,17 @@ def main() -> int:
             r["seconds_with_refusals"] = [i for i, sec in enumerate(r.pop("per_second")) if sec.get("refused")]
             base = next(m for t, m in samples if t >= 30) if any(t >= 30 for t, _ in samples) else samples[0][1]
             errors = {k: v for k, v in r["codes"].items() if k != "OK"}
-            write("soak.json", r | {"rss_mb": samples, "rss_after_30s_mb": base, "rss_end_mb": samples[-1][1],
-                                    "rss_growth_pct": 100 * (samples[-1][1] - base) / base, "errors": errors})
+            write(
+                "soak.json",
+                r
+                | {
+                    "rss_mb": samples,
+                    "rss_after_30s_mb": base,
+                    "rss_end_mb": samples[-1][1],
+                    "rss_growth_pct": 100 * (samples[-1][1] - base) / base,
+                    "errors": errors,
+                },
+            )
     finally:
         proc.terminate()
         proc.wait(timeout=60)

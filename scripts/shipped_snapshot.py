@@ -53,8 +53,10 @@ def outputs(data_root: Path | None, cache_dir: Path) -> dict[str, np.ndarray]:
     ref, _ = refiner(paths.ARTIFACTS / "refiner.pt", side.get("inference_overrides") or None)
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
-    sess = {n: ort.InferenceSession(str(paths.ARTIFACTS / f"{n}.onnx"), opts, providers=["CPUExecutionProvider"])
-            for n in ("baseline", "refiner")}
+    sess = {
+        n: ort.InferenceSession(str(paths.ARTIFACTS / f"{n}.onnx"), opts, providers=["CPUExecutionProvider"])
+        for n in ("baseline", "refiner")
+    }
     out: dict[str, list[np.ndarray]] = {k: [] for k in ("torch_modes", "torch_refined", "onnx_modes", "onnx_refined")}
     with torch.no_grad():
         for batch in _batches(data_root, cache_dir):

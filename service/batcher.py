@@ -70,8 +70,7 @@ class BatchLimits:
         padded_ok = math.isinf(pad) or (
             size.scenes * size.widest <= pad * size.agents and size.scenes * size.most_lanes <= pad * size.lanes
         )
-        return (size.scenes <= self.max_scenes and size.agents <= self.max_agents
-                and (size.scenes == 1 or padded_ok))
+        return size.scenes <= self.max_scenes and size.agents <= self.max_agents and (size.scenes == 1 or padded_ok)
 
 
 @dataclass(frozen=True)
@@ -95,8 +94,13 @@ class BatchSize:
         return BatchSize(len(scenes), sum(a), sum(m), max(a, default=0), max(m, default=0))
 
     def __add__(self, o: BatchSize) -> BatchSize:
-        return BatchSize(self.scenes + o.scenes, self.agents + o.agents, self.lanes + o.lanes,
-                         max(self.widest, o.widest), max(self.most_lanes, o.most_lanes))
+        return BatchSize(
+            self.scenes + o.scenes,
+            self.agents + o.agents,
+            self.lanes + o.lanes,
+            max(self.widest, o.widest),
+            max(self.most_lanes, o.most_lanes),
+        )
 
 
 @dataclass
@@ -190,8 +194,7 @@ class MicroBatcher:
         if self._queued_scenes + extra_scenes > self._limits.max_queue:
             raise ServiceError(
                 grpc.StatusCode.RESOURCE_EXHAUSTED,
-                f"queue full ({self._queued_scenes} scenes queued, limit "
-                f"{self._limits.max_queue}); retry with backoff",
+                f"queue full ({self._queued_scenes} scenes queued, limit {self._limits.max_queue}); retry with backoff",
                 "queue_full",
             )
         wait, lim = self.ahead_s(), self._limits
@@ -278,12 +281,12 @@ class MicroBatcher:
             left = math.inf if job.deadline is None else job.deadline - now
             need = self.cost.seconds(job.size.slots) if fresh else 0.0
             if left <= 0 or left < need:
-                why = "deadline expired while queued" if left <= 0 else (
-                    f"{left * 1e3:.1f} ms left < estimated {need * 1e3:.1f} ms"
+                why = (
+                    "deadline expired while queued"
+                    if left <= 0
+                    else (f"{left * 1e3:.1f} ms left < estimated {need * 1e3:.1f} ms")
                 )  # counted by the servicer, once per request like every rejection
-                job.future.set_exception(
-                    ServiceError(grpc.StatusCode.DEADLINE_EXCEEDED, f"{why}; not run", "deadline")
-                )
+                job.future.set_exception(ServiceError(grpc.StatusCode.DEADLINE_EXCEEDED, f"{why}; not run", "deadline"))
             else:
                 m.QUEUE_TIME.labels(self.name).observe(now - job.enqueued)
                 keep.append(job)

@@ -28,21 +28,15 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
         help="scenes share a batch while padding adds at most this fraction of agent slots (default 0.1)",
     )
     p.add_argument("--max-queue-delay-ms", type=float, help="max wait for a batch to fill (default 2)")
-    p.add_argument(
-        "--max-queue", type=int, help="max queued scenes; beyond: RESOURCE_EXHAUSTED (default 256)"
-    )
-    p.add_argument(
-        "--max-queue-wait-ms", type=float, help="shed when the work ahead is estimated longer (default 800)"
-    )
+    p.add_argument("--max-queue", type=int, help="max queued scenes; beyond: RESOURCE_EXHAUSTED (default 256)")
+    p.add_argument("--max-queue-wait-ms", type=float, help="shed when the work ahead is estimated longer (default 800)")
     p.add_argument(
         "--overload-queue-wait-ms",
         type=float,
         help="the same limit under sustained overload, demand >= 1.5x capacity (default 50)",
     )
     p.add_argument("--grace-s", type=float, help="drain limit on SIGTERM (default 10)")
-    p.add_argument(
-        "--drain-delay-s", type=float, help="readiness NOT_SERVING before refusing work (default 0)"
-    )
+    p.add_argument("--drain-delay-s", type=float, help="readiness NOT_SERVING before refusing work (default 0)")
     p.add_argument("--max-message-bytes", type=int, help="gRPC max send/receive message (default 32 MiB)")
     p.add_argument("--tls-cert", help="server certificate (PEM); with --tls-key enables TLS")
     p.add_argument("--tls-key", help="server private key (PEM)")
@@ -52,8 +46,12 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--metrics-host", help="bind address of /metrics (default: --host)")
     p.add_argument("--health-port", type=int, help="plaintext health-only port for probes (default: none)")
     p.add_argument("--reflection", action="store_const", const=True, help="enable gRPC server reflection")
-    p.add_argument("--reuse-port", action="store_const", const=True,
-                   help="SO_REUSEPORT: several server processes share the port (one per core)")
+    p.add_argument(
+        "--reuse-port",
+        action="store_const",
+        const=True,
+        help="SO_REUSEPORT: several server processes share the port (one per core)",
+    )
     p.add_argument("--max-concurrent-streams", type=int, help="RPCs in flight per connection (default 64)")
     p.add_argument("--max-connection-age-s", type=float, help="close connections after this age (default 300)")
     p.add_argument("--max-connection-age-grace-s", type=float, help="grace for RPCs of an aged connection (30)")

@@ -87,15 +87,24 @@ def result_arrays(res: pb.SceneResult) -> dict[str, np.ndarray]:
 # calls (they go to the others) instead of racing its shutdown. A call that still meets UNAVAILABLE (a
 # replica that stopped between the watch and the call, or no replica ready yet) is retried by the channel:
 # Refine, Predict and GetModelInfo are pure functions of their request, so a retry is safe.
-SERVICE_CONFIG = json.dumps({
-    "loadBalancingConfig": [{"round_robin": {}}],
-    "healthCheckConfig": {"serviceName": ""},
-    "methodConfig": [{
-        "name": [{"service": "srefiner.v1.RefinerService"}],
-        "retryPolicy": {"maxAttempts": 4, "initialBackoff": "0.05s", "maxBackoff": "0.5s",
-                        "backoffMultiplier": 2, "retryableStatusCodes": ["UNAVAILABLE"]},
-    }],
-})
+SERVICE_CONFIG = json.dumps(
+    {
+        "loadBalancingConfig": [{"round_robin": {}}],
+        "healthCheckConfig": {"serviceName": ""},
+        "methodConfig": [
+            {
+                "name": [{"service": "srefiner.v1.RefinerService"}],
+                "retryPolicy": {
+                    "maxAttempts": 4,
+                    "initialBackoff": "0.05s",
+                    "maxBackoff": "0.5s",
+                    "backoffMultiplier": 2,
+                    "retryableStatusCodes": ["UNAVAILABLE"],
+                },
+            }
+        ],
+    }
+)
 
 
 def channel_options(
@@ -148,9 +157,7 @@ class RefinerClient:
         balanced: bool = True,
     ) -> None:
         opts = channel_options(max_message_bytes, balanced)
-        self.channel = (
-            grpc.secure_channel(target, creds, opts) if creds else grpc.insecure_channel(target, opts)
-        )
+        self.channel = grpc.secure_channel(target, creds, opts) if creds else grpc.insecure_channel(target, opts)
         self.stub = pb_grpc.RefinerServiceStub(self.channel)  # type: ignore[no-untyped-call]
         self.timeout_s = timeout_s
         self.metadata = token_metadata(token)

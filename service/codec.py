@@ -157,9 +157,7 @@ def _agents(
     return ids, pose, modes, hist_xy, hist_mask
 
 
-def _history(
-    agents: Sequence[pb.Agent], path: str, pose: np.ndarray, required: bool
-) -> tuple[np.ndarray, ...]:
+def _history(agents: Sequence[pb.Agent], path: str, pose: np.ndarray, required: bool) -> tuple[np.ndarray, ...]:
     n = len(agents)
     has = np.fromiter((len(a.history_xy) > 0 for a in agents), dtype=bool, count=n)
     if required and not has.all():
@@ -377,9 +375,7 @@ def encode_result(
     ref_rows = refined.reshape(n, -1).tolist()
     id_list = ids.tolist()
     if baseline is None:
-        res.agents.extend(
-            [pb.AgentResult(id=i, refined_xy=r) for i, r in zip(id_list, ref_rows, strict=True)]
-        )
+        res.agents.extend([pb.AgentResult(id=i, refined_xy=r) for i, r in zip(id_list, ref_rows, strict=True)])
     else:
         base_rows = baseline.reshape(n, -1).tolist()
         res.agents.extend(

@@ -100,9 +100,7 @@ class ServiceConfig:
         )
         _check(self.grace_s >= 0 and self.drain_delay_s >= 0, "grace_s and drain_delay_s must be >= 0")
         _check((self.tls_cert is None) == (self.tls_key is None), "tls_cert and tls_key go together")
-        _check(
-            self.tls_client_ca is None or self.tls_cert is not None, "tls_client_ca needs tls_cert/tls_key"
-        )
+        _check(self.tls_client_ca is None or self.tls_cert is not None, "tls_client_ca needs tls_cert/tls_key")
         _check(
             self.max_connection_age_s >= 0 and self.max_connection_age_grace_s >= 0,
             "max_connection_age_s and max_connection_age_grace_s must be >= 0",
@@ -138,9 +136,7 @@ def _coerce(kind: Any, raw: Any) -> Any:
     return Path(text)  # Path and Path | None
 
 
-def load_config(
-    overrides: Mapping[str, Any] | None = None, env: Mapping[str, str] | None = None
-) -> ServiceConfig:
+def load_config(overrides: Mapping[str, Any] | None = None, env: Mapping[str, str] | None = None) -> ServiceConfig:
     """Flags (non-None `overrides`) win over env `SREFINER_*`, which wins over the defaults."""
     env = os.environ if env is None else env
     overrides = overrides or {}

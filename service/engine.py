@@ -34,16 +34,12 @@ def check_contract(sess: ort.InferenceSession, contract: ModelContract) -> None:
         ("output", sess.get_outputs(), contract.outputs),
     ):
         if [g.name for g in got] != [w.name for w in want]:
-            raise ContractError(
-                f"{contract.name}: {kind} names {[g.name for g in got]} != {[w.name for w in want]}"
-            )
+            raise ContractError(f"{contract.name}: {kind} names {[g.name for g in got]} != {[w.name for w in want]}")
         for g, w in zip(got, want, strict=True):
             if g.type != _ORT_TYPES[w.dtype]:
                 raise ContractError(f"{contract.name}: {kind} {w.name} has type {g.type}, want {w.dtype}")
             if len(g.shape) != len(w.axes):
-                raise ContractError(
-                    f"{contract.name}: {kind} {w.name} has rank {len(g.shape)}, want {len(w.axes)}"
-                )
+                raise ContractError(f"{contract.name}: {kind} {w.name} has rank {len(g.shape)}, want {len(w.axes)}")
             for dim, axis in zip(g.shape, w.axes, strict=True):
                 if isinstance(axis, int) and dim != axis:
                     raise ContractError(f"{contract.name}: {kind} {w.name} shape {g.shape} != {w.axes}")

@@ -29,7 +29,14 @@ LATENCY_BUCKETS = (
 )
 AGENT_BUCKETS = ((8, "1-8"), (16, "9-16"), (32, "17-32"), (64, "33-64"), (128, "65-128"))
 REJECT_REASONS = (
-    "queue_full", "busy", "deadline", "cancelled", "invalid", "too_large", "unauthenticated", "permission_denied"
+    "queue_full",
+    "busy",
+    "deadline",
+    "cancelled",
+    "invalid",
+    "too_large",
+    "unauthenticated",
+    "permission_denied",
 )
 
 SCENE_LATENCY = Histogram(

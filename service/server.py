@@ -46,9 +46,7 @@ def _credentials(cfg: ServiceConfig) -> grpc.ServerCredentials:
     assert cfg.tls_key is not None and cfg.tls_cert is not None  # ServiceConfig checks that they come together
     key, cert = Path(cfg.tls_key).read_bytes(), Path(cfg.tls_cert).read_bytes()
     ca = Path(cfg.tls_client_ca).read_bytes() if cfg.tls_client_ca else None
-    return grpc.ssl_server_credentials(
-        [(key, cert)], root_certificates=ca, require_client_auth=ca is not None
-    )
+    return grpc.ssl_server_credentials([(key, cert)], root_certificates=ca, require_client_auth=ca is not None)
 
 
 class RefinerServer:
@@ -89,15 +87,9 @@ class RefinerServer:
         add_to_server(RefinerServicer(self.state), server)
         health_pb2_grpc.add_HealthServicer_to_server(self.health, server)
         if cfg.reflection:
-            reflection.enable_server_reflection(
-                (SERVICE_NAME, health.SERVICE_NAME, reflection.SERVICE_NAME), server
-            )
+            reflection.enable_server_reflection((SERVICE_NAME, health.SERVICE_NAME, reflection.SERVICE_NAME), server)
         address = f"{cfg.host}:{cfg.port}"
-        self.port = (
-            server.add_secure_port(address, _credentials(cfg))
-            if cfg.tls
-            else server.add_insecure_port(address)
-        )
+        self.port = server.add_secure_port(address, _credentials(cfg)) if cfg.tls else server.add_insecure_port(address)
         for name in READINESS_NAMES:
             await self.health.set(name, NOT_SERVING)
         m.READY.set(0)
@@ -109,9 +101,7 @@ class RefinerServer:
             await self._health_server.start()
         await self.health.set(LIVENESS_NAME, SERVING)
         if cfg.metrics_port >= 0:
-            self._metrics_server, self.metrics_port = m.serve_metrics(
-                cfg.metrics_host or cfg.host, cfg.metrics_port
-            )
+            self._metrics_server, self.metrics_port = m.serve_metrics(cfg.metrics_host or cfg.host, cfg.metrics_port)
         self._loading = asyncio.get_running_loop().create_task(self._load())
         log.info("listening on %s:%d (metrics %s)", cfg.host, self.port, self.metrics_port)
         return self.port

@@ -118,9 +118,7 @@ class RefinerServicer:
     async def Refine(self, request: pb.RefineRequest, context: grpc.aio.ServicerContext) -> pb.RefineResponse:
         return cast(pb.RefineResponse, await self._handle("Refine", context, self._scenes("Refine", request, context)))
 
-    async def Predict(
-        self, request: pb.PredictRequest, context: grpc.aio.ServicerContext
-    ) -> pb.PredictResponse:
+    async def Predict(self, request: pb.PredictRequest, context: grpc.aio.ServicerContext) -> pb.PredictResponse:
         response = await self._handle("Predict", context, self._scenes("Predict", request, context))
         return cast(pb.PredictResponse, response)
 
@@ -195,9 +193,7 @@ class RefinerServicer:
                 grpc.StatusCode.PERMISSION_DENIED, "client certificate identity not allowed", "permission_denied"
             )
 
-    async def _scenes(
-        self, method: str, request: Any, context: grpc.aio.ServicerContext
-    ) -> tuple[Any, list[int]]:
+    async def _scenes(self, method: str, request: Any, context: grpc.aio.ServicerContext) -> tuple[Any, list[int]]:
         """Refine / Predict: (response, agents per served scene)."""
         st = self.state
         self._check_caller(context)
@@ -241,9 +237,7 @@ def _check_request_size(request: Any) -> None:
     """Scene count and total agents, from the parsed message alone (before decoding)."""
     n = len(request.scenes)
     if n == 0:
-        raise ServiceError(
-            grpc.StatusCode.INVALID_ARGUMENT, "scenes: at least one scene is required", "invalid"
-        )
+        raise ServiceError(grpc.StatusCode.INVALID_ARGUMENT, "scenes: at least one scene is required", "invalid")
     if n > io_spec.MAX_SCENES_PER_REQUEST:
         raise _too_large(f"scenes: {n} scenes > limit {io_spec.MAX_SCENES_PER_REQUEST}")
     agents = sum(len(s.agents) for s in request.scenes)
@@ -260,9 +254,7 @@ def _check_pairs(valid: Sequence[codec.SceneArrays]) -> None:
         )
 
 
-def _decode_all(
-    request: Any, results: list[pb.SceneResult], refine: bool
-) -> tuple[list[codec.SceneArrays], list[int]]:
+def _decode_all(request: Any, results: list[pb.SceneResult], refine: bool) -> tuple[list[codec.SceneArrays], list[int]]:
     """Decode every scene; invalid ones get their INVALID_ARGUMENT status in `results` (request order)."""
     valid: list[codec.SceneArrays] = []
     where: list[int] = []

@@ -34,14 +34,10 @@ def test_committed_stubs_are_fresh(tmp_path):
         capture_output=True,
     )
     for f in sorted(tmp_path.iterdir()):
-        assert (ROOT / "service/_proto" / f.name).read_text() == f.read_text(), (
-            f"stale stub {f.name}: run make protos"
-        )
+        assert (ROOT / "service/_proto" / f.name).read_text() == f.read_text(), f"stale stub {f.name}: run make protos"
 
 
-@pytest.mark.parametrize(
-    "contract", [io_spec.BASELINE_CONTRACT, io_spec.REFINER_CONTRACT], ids=lambda c: c.name
-)
+@pytest.mark.parametrize("contract", [io_spec.BASELINE_CONTRACT, io_spec.REFINER_CONTRACT], ids=lambda c: c.name)
 def test_exported_io_matches_contract(models, contract):
     sess = ort.InferenceSession(str(models / f"{contract.name}.onnx"), providers=["CPUExecutionProvider"])
     check_contract(sess, contract)

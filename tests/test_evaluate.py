@@ -28,8 +28,17 @@ def one_root(data_root, tmp_path_factory) -> Path:
 
 def _run(root: Path, tmp: Path, forecaster: str) -> dict:
     out = tmp / f"{forecaster}.json"
-    args = argparse.Namespace(data_root=root, cache_dir=tmp / "cache", report=out, predictions=None,
-                              model_dir=ARTIFACTS, forecaster=forecaster, no_history=False, batch_size=32, threads=1)
+    args = argparse.Namespace(
+        data_root=root,
+        cache_dir=tmp / "cache",
+        report=out,
+        predictions=None,
+        model_dir=ARTIFACTS,
+        forecaster=forecaster,
+        no_history=False,
+        batch_size=32,
+        threads=1,
+    )
     assert evaluate.main(args) == 0
     return json.loads(out.read_text())
 

@@ -30,9 +30,7 @@ CASES = [
 def test_export_parity_sidecar_and_dynamic_axes(tmp_path, contract, cls):
     module = cls()
     path = tmp_path / f"{contract.name}.onnx"
-    side = export_onnx(
-        module, contract, example_inputs(contract), path, {"version": "1.2", "training_data": "x"}
-    )
+    side = export_onnx(module, contract, example_inputs(contract), path, {"version": "1.2", "training_data": "x"})
     model = onnx.load(str(path))
     assert model.opset_import[0].version == 17
     assert [i.name for i in model.graph.input] == [t.name for t in contract.inputs]
@@ -108,8 +106,9 @@ def test_default_version_names_semver_training_data_and_date(tmp_path):
     day = datetime.date(2026, 12, 16)
     assert model_version("refiner", day) == f"{MODEL_SEMVER['refiner']}+interaction-train.20261216"
     path = tmp_path / "refiner.onnx"
-    side = export_onnx(fixture_models.TinyRefiner(), io_spec.REFINER_CONTRACT,
-                       example_inputs(io_spec.REFINER_CONTRACT), path, {})
+    side = export_onnx(
+        fixture_models.TinyRefiner(), io_spec.REFINER_CONTRACT, example_inputs(io_spec.REFINER_CONTRACT), path, {}
+    )
     assert side["version"] == model_version("refiner") and side["training_data"] == TRAINING_DATA
 
 

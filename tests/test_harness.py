@@ -60,8 +60,10 @@ def test_earlier_checkpoints_convert_with_their_weights_unchanged(tmp_path):
     spec.loader.exec_module(convert)
     w = {"w": torch.ones(2)}
     torch.save({"model": w, "config": {"dim": 64}}, tmp_path / "best.pt")  # refiner best.pt
-    torch.save({"config": {"width": 8}, "state_dict": w, "epoch": 3, "best_fde": 0.9, "lineage": [{"step": 1}]},
-               tmp_path / "baseline.pt")
+    torch.save(
+        {"config": {"width": 8}, "state_dict": w, "epoch": 3, "best_fde": 0.9, "lineage": [{"step": 1}]},
+        tmp_path / "baseline.pt",
+    )
     assert convert.main([str(tmp_path / "best.pt"), str(tmp_path / "baseline.pt")]) == 0
     ref, base = load_checkpoint(tmp_path / "best.pt"), load_checkpoint(tmp_path / "baseline.pt")
     assert ref["config"] == {"dim": 64} and torch.equal(ref["state_dict"]["w"], w["w"])

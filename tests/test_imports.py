@@ -50,8 +50,7 @@ def _allowed(module: str, prefixes: tuple[str, ...]) -> bool:
 @pytest.mark.parametrize("package", PACKAGES)
 def test_package_imports_only_what_the_graph_allows(package):
     bad = {
-        f: sorted(m for m in mods if not _allowed(m, ALLOWED[package]))
-        for f, mods in project_imports(package).items()
+        f: sorted(m for m in mods if not _allowed(m, ALLOWED[package])) for f, mods in project_imports(package).items()
     }
     bad = {f: m for f, m in bad.items() if m}
     assert not bad, f"{package} may import only {ALLOWED[package]} of the other packages: {bad}"

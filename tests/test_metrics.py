@@ -192,7 +192,7 @@ def test_accumulator_matches_one_batch() -> None:
         assert value == pytest.approx(whole[key]), key
     assert whole["scenes"] == 6 and whole["scored_agents"] == scored.sum()
     assert 0.0 < whole["minJointMR"] < 1.0 and 0.0 < whole["minJointMR_paper"] < 1.0
-    misses = (np.linalg.norm(pred[..., -1, :] - gt[:, :, None, -1], axis=-1) > 2.0)  # (B, A, K), AV2: 2 m
+    misses = np.linalg.norm(pred[..., -1, :] - gt[:, :, None, -1], axis=-1) > 2.0  # (B, A, K), AV2: 2 m
     fde = np.where(scored[..., None], np.linalg.norm(pred[..., -1, :] - gt[:, :, None, -1], axis=-1), 0).sum(1)
     best = fde.argmin(-1)  # (B,) best-FDE world (joint FDE sum = mean up to the per-scene count)
     pooled = sum(misses[i, scored[i], best[i]].sum() for i in range(b)) / scored.sum()

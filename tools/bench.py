@@ -174,9 +174,7 @@ def _pad_batch(feeds: list[dict[str, np.ndarray]], names: list[str]) -> dict[str
     out = {}
     for k in names:
         width = lanes if k.startswith("lane") else a
-        out[k] = np.stack(
-            [np.pad(f[k][0], [(0, width - f[k].shape[1])] + [(0, 0)] * (f[k].ndim - 2)) for f in feeds]
-        )
+        out[k] = np.stack([np.pad(f[k][0], [(0, width - f[k].shape[1])] + [(0, 0)] * (f[k].ndim - 2)) for f in feeds])
     return out
 
 
@@ -257,8 +255,13 @@ def matmul_efficiency(path: Path, f: dict[str, np.ndarray]) -> dict[str, Any]:
     t = _timeit(lambda: [torch.matmul(x, y) for x, y in mats], 20)["p50_ms"]
     peak = flops / (t * 1e-3) / 1e9
     onnx = flops / (us * 1e-6) / 1e9 if us else float("nan")
-    return {"matmuls": len(shapes), "mflop": flops / 1e6, "onnxruntime_gflops": onnx, "torch_gflops": peak,
-            "fraction_of_torch": onnx / peak}
+    return {
+        "matmuls": len(shapes),
+        "mflop": flops / 1e6,
+        "onnxruntime_gflops": onnx,
+        "torch_gflops": peak,
+        "fraction_of_torch": onnx / peak,
+    }
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -266,14 +269,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--model-dir", default=str(paths.ARTIFACTS), help="refiner.onnx and baseline.onnx (input modes)")
     p.add_argument("--refiner-ckpt", help="checkpoint for the eager torch numbers (needs torch)")
     p.add_argument("--data-root", help="INTERACTION root (default $SREFINER_DATA_ROOT)")
-    p.add_argument("--recording", default="DR_USA_Intersection_EP0/vehicle_tracks_000",
-                   help="the scene tiled to each agent count (the README's bench figures use this default)")
+    p.add_argument(
+        "--recording",
+        default="DR_USA_Intersection_EP0/vehicle_tracks_000",
+        help="the scene tiled to each agent count (the README's bench figures use this default)",
+    )
     p.add_argument("--cache-dir", default=str(paths.SCENE_CACHE))
     p.add_argument("--scenes", type=int, default=32)
     p.add_argument("--batch", type=int, default=32, help="scenes per batched run")
     p.add_argument("--iters", type=int, default=100)
-    p.add_argument("--previous", default=str(paths.ARTIFACTS / "bench" / "refiner_before_lean.onnx"),
-                   help="an earlier refiner.onnx timed against this one in the same run (default: the shipped "
-                        "refiner's graph before the lean rewrite; skipped when the file is missing)")
+    p.add_argument(
+        "--previous",
+        default=str(paths.ARTIFACTS / "bench" / "refiner_before_lean.onnx"),
+        help="an earlier refiner.onnx timed against this one in the same run (default: the shipped "
+        "refiner's graph before the lean rewrite; skipped when the file is missing)",
+    )
     p.add_argument("--report", help="write the JSON report here")
     p.set_defaults(func=run)

@@ -129,8 +129,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         p.add_argument(
             "--data-root", help="INTERACTION root (default $SREFINER_DATA_ROOT or ../shared/data/interaction)"
         )
-        p.add_argument("--recording", help="LOCATION/vehicle_tracks_NNN (default: the first validation recording "
-                       "under --data-root, else its first recording)")
+        p.add_argument(
+            "--recording",
+            help="LOCATION/vehicle_tracks_NNN (default: the first validation recording "
+            "under --data-root, else its first recording)",
+        )
         p.add_argument("--cache-dir", default=str(paths.SCENE_CACHE))
         p.add_argument("--scenes", type=int, default=16)
         p.add_argument("--model-dir", default=str(paths.ARTIFACTS), help="baseline ONNX for Refine's input modes")

@@ -27,13 +27,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--report", type=Path, required=True, help="metrics JSON to write")
     p.add_argument("--predictions", type=Path, default=None, help="also write per-agent predictions (.npz)")
     p.add_argument("--model-dir", type=Path, default=ARTIFACTS, help="baseline.onnx and refiner.onnx")
-    p.add_argument("--forecaster", choices=FORECASTERS, default="baseline",
-                   help="whose modes are refined: baseline.onnx, baseline.onnx seeing only each agent's present "
-                        "pose (a degraded forecaster; the refiner still reads the history), or the physics "
-                        "reference ('baseline' in the report then holds that forecaster)")
-    p.add_argument("--no-history", action="store_true",
-                   help="the refiner sees only each agent's present pose, as for a Refine request without "
-                        "history_xy (the forecaster still reads the history)")
+    p.add_argument(
+        "--forecaster",
+        choices=FORECASTERS,
+        default="baseline",
+        help="whose modes are refined: baseline.onnx, baseline.onnx seeing only each agent's present "
+        "pose (a degraded forecaster; the refiner still reads the history), or the physics "
+        "reference ('baseline' in the report then holds that forecaster)",
+    )
+    p.add_argument(
+        "--no-history",
+        action="store_true",
+        help="the refiner sees only each agent's present pose, as for a Refine request without "
+        "history_xy (the forecaster still reads the history)",
+    )
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--threads", type=int, default=2)
     p.set_defaults(func=main)

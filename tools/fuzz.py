@@ -137,7 +137,13 @@ def _m_counts(rng: np.random.Generator, req: pb.RefineRequest) -> None:
 
 
 SCENE_MUTATIONS: tuple[Callable[[np.random.Generator, pb.Scene], None], ...] = (
-    _m_value, _m_packed_value, _m_length, _m_history_present, _m_ids, _m_lane, _m_probs,
+    _m_value,
+    _m_packed_value,
+    _m_length,
+    _m_history_present,
+    _m_ids,
+    _m_lane,
+    _m_probs,
 )
 
 

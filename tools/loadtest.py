@@ -36,10 +36,7 @@ K, T = io_spec.NUM_MODES, io_spec.FUT_STEPS
 def build_requests(scenes: list[pb.Scene], per_request: int, count: int = 64) -> list[bytes]:
     """`count` serialised RefineRequests of `per_request` scenes each, cycling through `scenes`."""
     cyc = itertools.cycle(scenes)
-    return [
-        pb.RefineRequest(scenes=[next(cyc) for _ in range(per_request)]).SerializeToString()
-        for _ in range(count)
-    ]
+    return [pb.RefineRequest(scenes=[next(cyc) for _ in range(per_request)]).SerializeToString() for _ in range(count)]
 
 
 async def run_load(
@@ -117,8 +114,9 @@ def scene_latency_totals(metrics_url: str, method: str = "Refine") -> tuple[floa
     return total, count
 
 
-def server_agreement(before: tuple[float, float], after: tuple[float, float], client: dict[str, Any],
-                     scenes_per_request: int) -> dict[str, float]:
+def server_agreement(
+    before: tuple[float, float], after: tuple[float, float], client: dict[str, Any], scenes_per_request: int
+) -> dict[str, float]:
     """The server's mean per-scene latency over the run (histogram sum / count) against the client's mean
     request latency per scene; `ratio` 1 = the two agree."""
     seconds, n = after[0] - before[0], after[1] - before[1]
@@ -240,9 +238,7 @@ def _scenes(args: argparse.Namespace) -> list[pb.Scene]:
         out = []
         for i in range(32):
             a = int(rng.integers(4, 20))
-            pose = np.concatenate([rng.uniform(-30, 30, (a, 2)), rng.uniform(-3, 3, (a, 1))], 1).astype(
-                np.float32
-            )
+            pose = np.concatenate([rng.uniform(-30, 30, (a, 2)), rng.uniform(-3, 3, (a, 1))], 1).astype(np.float32)
             modes = (pose[:, None, None, :2] + rng.normal(0, 3, (a, K, T, 2))).astype(np.float32)
             lanes = rng.uniform(-40, 40, (40, io_spec.LANE_POINTS, 2)).cumsum(1).astype(np.float32) * 0.2
             out.append(scene_to_proto(f"syn{i}", np.arange(a), pose, modes, lanes=lanes))
@@ -262,13 +258,21 @@ def run(args: argparse.Namespace) -> int:
     metadata = token_metadata(read_token(args.token_file))
     if args.rate:
         report = asyncio.run(
-            run_open_loop(args.target, requests, args.rate, args.duration, args.timeout_s,
-                          args.arrivals == "poisson", metadata=metadata)
+            run_open_loop(
+                args.target,
+                requests,
+                args.rate,
+                args.duration,
+                args.timeout_s,
+                args.arrivals == "poisson",
+                metadata=metadata,
+            )
         )
     else:
         before = scene_latency_totals(args.metrics_url) if args.metrics_url else None
-        report = asyncio.run(run_load(args.target, requests, args.concurrency, args.duration, args.timeout_s,
-                                      metadata=metadata))
+        report = asyncio.run(
+            run_load(args.target, requests, args.concurrency, args.duration, args.timeout_s, metadata=metadata)
+        )
         if before is not None:
             after = scene_latency_totals(args.metrics_url)
             report["server_histogram"] = server_agreement(before, after, report, args.scenes_per_request)
@@ -291,9 +295,7 @@ def run(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("loadtest", help="bounded closed-loop gRPC load against a server")
     p.add_argument("--target", default="127.0.0.1:50051")
-    p.add_argument(
-        "--data-root", help="INTERACTION root (default $SREFINER_DATA_ROOT or ../shared/data/interaction)"
-    )
+    p.add_argument("--data-root", help="INTERACTION root (default $SREFINER_DATA_ROOT or ../shared/data/interaction)")
     p.add_argument("--recording", help="default: the first validation recording under --data-root, else its first")
     p.add_argument("--cache-dir", default=str(paths.SCENE_CACHE))
     p.add_argument("--num-scenes", type=int, default=64, help="distinct real scenes to cycle through")
@@ -306,7 +308,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rate", type=float, help="open loop: offered requests per second (else closed loop)")
     p.add_argument("--arrivals", choices=("poisson", "fixed"), default="poisson", help="open-loop arrivals")
     p.add_argument("--token-file", help="file holding the bearer token to send")
-    p.add_argument("--metrics-url", help="the server's /metrics (e.g. http://127.0.0.1:9464/metrics): compare "
-                                         "its per-scene latency histogram with the client's figure (closed loop)")
+    p.add_argument(
+        "--metrics-url",
+        help="the server's /metrics (e.g. http://127.0.0.1:9464/metrics): compare "
+        "its per-scene latency histogram with the client's figure (closed loop)",
+    )
     p.add_argument("--report", help="write the JSON report here")
     p.set_defaults(func=run)

@@ -32,8 +32,10 @@ def recording_name(arg: str) -> str:
 def find_scene(dataset, window: int):  # noqa: ANN001, ANN201
     windows = [dataset.scene_id(i)[1] for i in range(len(dataset))]
     if window not in windows:
-        raise SystemExit(f"window {window} is not a scene (windows with >= {io_spec.MIN_SCORED_AGENTS} scored "
-                         f"agents: {windows[:10]}{' ...' if len(windows) > 10 else ''})")
+        raise SystemExit(
+            f"window {window} is not a scene (windows with >= {io_spec.MIN_SCORED_AGENTS} scored "
+            f"agents: {windows[:10]}{' ...' if len(windows) > 10 else ''})"
+        )
     return dataset[windows.index(window)]
 
 
@@ -52,10 +54,17 @@ def draw(ax, scene, baseline: np.ndarray, refined: np.ndarray | None) -> None:  
         best = int(fde.argmin())
         for k in range(modes.shape[1]):
             for a in np.nonzero(s)[0]:
-                ax.plot(modes[a, k, :, 0], modes[a, k, :, 1], color=color, lw=2.0 if k == best else 0.6,
-                        alpha=1.0 if k == best else 0.35, ls="-" if k == best else "--",
-                        label=f"{name} (best world, FDE {fde[best]:.2f} m)" if k == best and a == np.nonzero(s)[0][0]
-                        else None)
+                ax.plot(
+                    modes[a, k, :, 0],
+                    modes[a, k, :, 1],
+                    color=color,
+                    lw=2.0 if k == best else 0.6,
+                    alpha=1.0 if k == best else 0.35,
+                    ls="-" if k == best else "--",
+                    label=f"{name} (best world, FDE {fde[best]:.2f} m)"
+                    if k == best and a == np.nonzero(s)[0][0]
+                    else None,
+                )
     pts = np.concatenate([scene.fut_xy[s].reshape(-1, 2), scene.hist_xy[s][scene.hist_mask[s]]])
     lo, hi = pts.min(0) - 15, pts.max(0) + 15
     ax.set_xlim(lo[0], hi[0])

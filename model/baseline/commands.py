@@ -30,8 +30,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--checkpoint", type=Path, default=paths.BASELINE_CHECKPOINT)
     q.add_argument("--pred-dir", type=Path, default=paths.BASELINE_PREDICTIONS)
     q.add_argument("--threads", type=int, default=2)
-    q.add_argument("--embeddings", action="store_true",
-                   help="also store each (agent, mode)'s decoder embedding (float16; the embedding-aware refiner)")
+    q.add_argument(
+        "--embeddings",
+        action="store_true",
+        help="also store each (agent, mode)'s decoder embedding (float16; the embedding-aware refiner)",
+    )
     q.set_defaults(func=predict_cache_main)
 
 
@@ -46,12 +49,22 @@ def add_train_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lr", type=float)
     p.add_argument("--max-train-scenes", type=int, help="0 = all (for smoke runs)")
     p.add_argument("--max-val-scenes", type=int, help="0 = all")
-    p.add_argument("--init-from", type=Path, default=None,
-                   help="start from this checkpoint's weights and network config (fresh optimiser and schedule)")
+    p.add_argument(
+        "--init-from",
+        type=Path,
+        default=None,
+        help="start from this checkpoint's weights and network config (fresh optimiser and schedule)",
+    )
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt (wins over --init-from)")
-    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=JSON",
-                   help="override any TrainConfig or BaselineConfig key, e.g. --set final_reg_weight=1 "
-                        "--set keep_epochs=1 --set num_threads=1 --set refine_stage=true --set train_only=refine.")
+    p.add_argument(
+        "--set",
+        dest="settings",
+        action="append",
+        default=[],
+        metavar="KEY=JSON",
+        help="override any TrainConfig or BaselineConfig key, e.g. --set final_reg_weight=1 "
+        "--set keep_epochs=1 --set num_threads=1 --set refine_stage=true --set train_only=refine.",
+    )
 
 
 def train_config(args: argparse.Namespace):  # noqa: ANN201

@@ -28,7 +28,7 @@ from model import paths
 
 
 def location(recording: str) -> str:
-    """"DR_USA_Roundabout_FT/vehicle_tracks_000" -> "DR_USA_Roundabout_FT"."""
+    """ "DR_USA_Roundabout_FT/vehicle_tracks_000" -> "DR_USA_Roundabout_FT"."""
     return recording.split("/")[0]
 
 
@@ -67,16 +67,33 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_train_args(p)
     p.add_argument("--folds", type=int, default=2, help="k >= 2 (every location in every fold needs k <= 3 here)")
     p.add_argument("--out", type=Path, default=Path("runs/crossfit"), help="one fold_F/ run folder per fold")
-    p.add_argument("--pred-dir", type=Path, default=paths.OOF_PREDICTIONS,
-                   help="out-of-fold prediction files (+ the shipped baseline's on validation)")
-    p.add_argument("--fold", type=int, default=None,
-                   help="run only this fold (folds can run in parallel processes); the summary and the validation "
-                        "modes are written by the run that finds every fold done")
-    p.add_argument("--from-checkpoints", type=Path, default=None, metavar="DIR",
-                   help="no training: fold F's modes come from DIR/fold_F.pt (e.g. artifacts/crossfit, the fold "
-                        "baselines this project's refiner was trained on) with the folds of DIR/folds.json")
-    p.add_argument("--val-checkpoint", type=Path, default=paths.BASELINE_CHECKPOINT,
-                   help="the baseline whose modes the validation recordings get (the one that is served)")
+    p.add_argument(
+        "--pred-dir",
+        type=Path,
+        default=paths.OOF_PREDICTIONS,
+        help="out-of-fold prediction files (+ the shipped baseline's on validation)",
+    )
+    p.add_argument(
+        "--fold",
+        type=int,
+        default=None,
+        help="run only this fold (folds can run in parallel processes); the summary and the validation "
+        "modes are written by the run that finds every fold done",
+    )
+    p.add_argument(
+        "--from-checkpoints",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="no training: fold F's modes come from DIR/fold_F.pt (e.g. artifacts/crossfit, the fold "
+        "baselines this project's refiner was trained on) with the folds of DIR/folds.json",
+    )
+    p.add_argument(
+        "--val-checkpoint",
+        type=Path,
+        default=paths.BASELINE_CHECKPOINT,
+        help="the baseline whose modes the validation recordings get (the one that is served)",
+    )
     p.set_defaults(func=crossfit_main)
 
 
@@ -92,11 +109,20 @@ def run_fold(args: argparse.Namespace, folds: list[list[str]], f: int) -> None:
     log = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
     last = [r for r in log if r.get("kind") == "epoch"][-1]  # the epoch record of last.pt
     monitor = {k: last[k] for k in ("minJointADE", "minJointFDE", "minJointMR", "minJointMR_paper", "scenes")}
-    (run / "oof.json").write_text(json.dumps({
-        "fold": f, "train_recordings": len(rest), "held_out_recordings": held_out,
-        "epochs": last["epoch"], "train_seconds": last["train_seconds"],
-        "held_out": held_out_metrics, "monitor_last_epoch": monitor,
-    }, indent=2))
+    (run / "oof.json").write_text(
+        json.dumps(
+            {
+                "fold": f,
+                "train_recordings": len(rest),
+                "held_out_recordings": held_out,
+                "epochs": last["epoch"],
+                "train_seconds": last["train_seconds"],
+                "held_out": held_out_metrics,
+                "monitor_last_epoch": monitor,
+            },
+            indent=2,
+        )
+    )
 
 
 def predict_from_checkpoints(args: argparse.Namespace, src: Path) -> int:

@@ -59,8 +59,17 @@ def pad_lanes(x: Tensor, k: int) -> Tensor:
     return torch.cat([x, torch.zeros_like(x[:, :1]).expand(-1, k, *x.shape[2:])], dim=1)
 
 
-def lane_pair_keys(ref: Tensor, lane_feat: Tensor, lane_pose: Tensor, lanes: Tensor, lane_mask: Tensor, k: int,
-                   radius: float, rel: nn.Module, null_lane: Tensor) -> tuple[Tensor, Tensor]:
+def lane_pair_keys(
+    ref: Tensor,
+    lane_feat: Tensor,
+    lane_pose: Tensor,
+    lanes: Tensor,
+    lane_mask: Tensor,
+    k: int,
+    radius: float,
+    rel: nn.Module,
+    null_lane: Tensor,
+) -> tuple[Tensor, Tensor]:
     """Keys of the k lanes nearest to each reference pose plus a learned null lane (always valid).
 
     Args:

@@ -115,8 +115,18 @@ class EndpointStage(nn.Module):
         nn.init.zeros_(self.head[-1].weight)
         nn.init.zeros_(self.head[-1].bias)
 
-    def forward(self, x: Tensor, local: Tensor, pose: Tensor, lane_feat: Tensor, lane_pose: Tensor,
-                lanes: Tensor, lane_mask: Tensor, r_a2a: Tensor, a_mask: Tensor) -> Tensor:
+    def forward(
+        self,
+        x: Tensor,
+        local: Tensor,
+        pose: Tensor,
+        lane_feat: Tensor,
+        lane_pose: Tensor,
+        lanes: Tensor,
+        lane_mask: Tensor,
+        r_a2a: Tensor,
+        a_mask: Tensor,
+    ) -> Tensor:
         """x (B, K, A, D) world features; local (B, K, A, T, 2) proposals in the agent frame; pose (B, A, 3);
         lane_feat (B, L, D), lane_pose (B, L, 3), lanes (B, L, P, 2), lane_mask (B, L) scene frame;
         r_a2a (B, A, A, D), a_mask (B, A, A). Returns refined proposals (B, K, A, T, 2), agent frame."""
@@ -125,8 +135,9 @@ class EndpointStage(nn.Module):
         e_local = end_pose(local)  # (B, K, A, 3) agent frame
         e_xy = to_scene(e_local[..., :2], pose.unsqueeze(1))
         e = torch.cat([e_xy, (e_local[..., 2] + pose[..., 2].unsqueeze(1)).unsqueeze(-1)], dim=-1).view(B, K * A, 3)
-        pair, valid = lane_pair_keys(e, lane_feat, lane_pose, lanes, lane_mask, self.topk,
-                                     self.radius, self.rel_l2e, self.null_lane)
+        pair, valid = lane_pair_keys(
+            e, lane_feat, lane_pose, lanes, lane_mask, self.topk, self.radius, self.rel_l2e, self.null_lane
+        )
         h = self.lane_blk(x.reshape(B, 1, K * A, -1), pair, valid, self_attend=False).view(B, K, A, -1)
         h = self.agent_blk(h, r_a2a, a_mask, self_attend=True)
         return local + self.head(h).view(B, K, A, T, 2)
@@ -164,13 +175,23 @@ class BaselineForecaster(nn.Module):
         """Top-k nearest lanes per agent plus a learned null lane: keys (B, A, k+1, D), mask (B, A, k+1);
         also every lane's feature (B, L, D) and pose (B, L, 3) for the refinement stage."""
         lane_feat, lane_pose = self.lane(lanes, lane_attr)
-        pair, valid = lane_pair_keys(pose, lane_feat, lane_pose, lanes, lane_mask, self.cfg.lane_topk,
-                                     io_spec.SCENE_LANE_RADIUS, self.rel_l2a, self.null_lane)
+        pair, valid = lane_pair_keys(
+            pose,
+            lane_feat,
+            lane_pose,
+            lanes,
+            lane_mask,
+            self.cfg.lane_topk,
+            io_spec.SCENE_LANE_RADIUS,
+            self.rel_l2a,
+            self.null_lane,
+        )
         return pair, valid, lane_feat, lane_pose
 
     def forward(self, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask):
-        modes, logits, _ = self.forward_with_embeddings(hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr,
-                                                        lane_mask)
+        modes, logits, _ = self.forward_with_embeddings(
+            hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask
+        )
         return modes, logits
 
     def forward_with_embeddings(self, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask):

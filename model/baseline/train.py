@@ -61,8 +61,10 @@ def load_config(path: str | Path = DEFAULT_CONFIG, **overrides: Any) -> TrainCon
     if cfg.init_from:
         net_keys = {f.name for f in fields(BaselineConfig)} & {k for k, v in overrides.items() if v is not None}
         if net_keys - {"refine_stage"}:
-            raise ValueError(f"init_from takes the network config of {cfg.init_from}: cannot also set "
-                             f"{sorted(net_keys - {'refine_stage'})}")
+            raise ValueError(
+                f"init_from takes the network config of {cfg.init_from}: cannot also set "
+                f"{sorted(net_keys - {'refine_stage'})}"
+            )
         net = network_config_of(cfg.init_from)
         if overrides.get("refine_stage"):
             net = replace(net, refine_stage=True)
@@ -154,8 +156,14 @@ class BaselineTask:
         modes, logits = run_model(model, batch)
         t = to_torch(batch)
         mask = t["fut_mask"] & t["agent_mask"][..., None]
-        loss, _ = joint_wta_loss(modes, logits, t["fut_xy"], mask, final_weight=self.cfg.final_weight,
-                                 final_reg_weight=self.cfg.final_reg_weight)
+        loss, _ = joint_wta_loss(
+            modes,
+            logits,
+            t["fut_xy"],
+            mask,
+            final_weight=self.cfg.final_weight,
+            final_reg_weight=self.cfg.final_reg_weight,
+        )
         return loss, len(idx)
 
     def validate(self) -> dict[str, float]:
@@ -164,8 +172,9 @@ class BaselineTask:
         return validate(self.net, iter_batches(self.val, 64, shuffle=False, seed=0)) if self.val is not None else {}
 
 
-def trainer(cfg: TrainConfig, out: Path, train: Any, val: Any, d: Dist | None = None,
-            val_recordings: list[str] | None = None) -> Harness:
+def trainer(
+    cfg: TrainConfig, out: Path, train: Any, val: Any, d: Dist | None = None, val_recordings: list[str] | None = None
+) -> Harness:
     """The harness of one baseline run in `out` (weight decay on every trainable parameter)."""
     task = BaselineTask(cfg, train, val)
     h = Harness(task, cfg, out, d, best_meta={"val_recordings": list(val_recordings or [])})

@@ -54,8 +54,14 @@ def load_av2_lanes(map_json: Path) -> LaneSet:
         [avm.get_lane_segment_centerline(s.id)[:, :2] for s in segs],
         [s.left_lane_boundary.xyz[:, :2] for s in segs],
         [s.right_lane_boundary.xyz[:, :2] for s in segs],
-        [LaneFlags(one_way=True, intersection=bool(s.is_intersection),
-                   subtype="road" if s.lane_type == LaneType.VEHICLE else "other") for s in segs],
+        [
+            LaneFlags(
+                one_way=True,
+                intersection=bool(s.is_intersection),
+                subtype="road" if s.lane_type == LaneType.VEHICLE else "other",
+            )
+            for s in segs
+        ],
     )
 
 
@@ -93,8 +99,7 @@ def read_av2_scene(scenario_dir: Path, cfg: AV2Config | None = None) -> Scene:
     rel = np.where(valid[..., None], xy - origin, 0.0).astype(np.float32)
     psi32 = np.where(valid, psi, 0.0).astype(np.float32)
     lanes = load_av2_lanes(map_json)
-    _, idx = select_lanes(lanes.points, xy[:, h - 1], np.array([0, len(keep)]), cfg.lane_radius,
-                          cfg.max_lanes)
+    _, idx = select_lanes(lanes.points, xy[:, h - 1], np.array([0, len(keep)]), cfg.lane_radius, cfg.max_lanes)
     return Scene(
         recording=scenario.scenario_id,
         window=0,

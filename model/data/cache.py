@@ -23,8 +23,9 @@ from model.data.lanes import LaneSet
 
 CACHE_VERSION = 3
 SPEC = hashlib.sha1(
-    repr((CACHE_VERSION, asdict(ia.WindowConfig()), io_spec.LANE_MAX_LENGTH, io_spec.LANE_POINTS,
-          io_spec.LANE_ATTRS)).encode()
+    repr(
+        (CACHE_VERSION, asdict(ia.WindowConfig()), io_spec.LANE_MAX_LENGTH, io_spec.LANE_POINTS, io_spec.LANE_ATTRS)
+    ).encode()
 ).hexdigest()[:16]
 
 

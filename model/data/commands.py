@@ -33,8 +33,7 @@ def run_preprocess(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     recordings = all_recordings(args.data_root)
     scenes = preprocess(args.data_root, args.cache_dir, recordings, workers=args.workers)
-    print(f"{len(recordings)} recordings, {scenes} scenes -> {args.cache_dir} "
-          f"in {time.perf_counter() - start:.1f} s")
+    print(f"{len(recordings)} recordings, {scenes} scenes -> {args.cache_dir} in {time.perf_counter() - start:.1f} s")
     return 0
 
 
@@ -42,8 +41,10 @@ def _dist(name: str, values: np.ndarray) -> str:
     if len(values) == 0:
         return f"  {name:<14} (none)"
     q = np.percentile(values, [50, 90, 99])
-    return (f"  {name:<14} min {values.min():>4}  p50 {q[0]:>6.1f}  p90 {q[1]:>6.1f}  p99 {q[2]:>6.1f}"
-            f"  max {values.max():>4}")
+    return (
+        f"  {name:<14} min {values.min():>4}  p50 {q[0]:>6.1f}  p90 {q[1]:>6.1f}  p99 {q[2]:>6.1f}"
+        f"  max {values.max():>4}"
+    )
 
 
 def run_stats(args: argparse.Namespace) -> int:

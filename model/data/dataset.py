@@ -65,9 +65,7 @@ class SceneDataset:
 
     def num_scored(self) -> np.ndarray:
         """(len,) scored agents per scene."""
-        return self._per_scene(
-            lambda a: np.add.reduceat(a["scored"].astype(np.int64), a["agent_offsets"][:-1])
-        )
+        return self._per_scene(lambda a: np.add.reduceat(a["scored"].astype(np.int64), a["agent_offsets"][:-1]))
 
     def num_agents(self) -> np.ndarray:
         """(len,) context agents per scene."""

@@ -30,7 +30,17 @@ from model.io_spec import (
 )
 
 COLUMNS: tuple[str, ...] = (
-    "track_id", "frame_id", "timestamp_ms", "agent_type", "x", "y", "vx", "vy", "psi_rad", "length", "width",
+    "track_id",
+    "frame_id",
+    "timestamp_ms",
+    "agent_type",
+    "x",
+    "y",
+    "vx",
+    "vy",
+    "psi_rad",
+    "length",
+    "width",
 )
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -119,14 +129,22 @@ def _chain(parts: list[np.ndarray]) -> np.ndarray:
     chain, rest = parts[0], list(parts[1:])
     while rest:
         gaps = [
-            [np.linalg.norm(chain[-1] - p[0]), np.linalg.norm(chain[-1] - p[-1]),
-             np.linalg.norm(chain[0] - p[-1]), np.linalg.norm(chain[0] - p[0])]
+            [
+                np.linalg.norm(chain[-1] - p[0]),
+                np.linalg.norm(chain[-1] - p[-1]),
+                np.linalg.norm(chain[0] - p[-1]),
+                np.linalg.norm(chain[0] - p[0]),
+            ]
             for p in rest
         ]
         i, how = np.unravel_index(int(np.argmin(gaps)), (len(rest), 4))
         p = rest.pop(int(i))
-        chain = [np.concatenate([chain, p]), np.concatenate([chain, p[::-1]]),
-                 np.concatenate([p, chain]), np.concatenate([p[::-1], chain])][how]
+        chain = [
+            np.concatenate([chain, p]),
+            np.concatenate([chain, p[::-1]]),
+            np.concatenate([p, chain]),
+            np.concatenate([p[::-1], chain]),
+        ][how]
     return chain
 
 
@@ -187,8 +205,10 @@ def load_lane_set(path: Path) -> LaneSet:
         else:
             relations = _osm_bounds(Path(path)) if relations is None else relations
             roles = relations.get(ll.id, {"left": [], "right": []})
-            ways = {r: [lmap.lineStringLayer[w] for w in roles[r] if lmap.lineStringLayer.exists(w)]
-                    for r in ("left", "right")}
+            ways = {
+                r: [lmap.lineStringLayer[w] for w in roles[r] if lmap.lineStringLayer.exists(w)]
+                for r in ("left", "right")
+            }
             if not ways["left"] or not ways["right"]:
                 continue
             bounds = ways["left"] + ways["right"]
@@ -201,11 +221,13 @@ def load_lane_set(path: Path) -> LaneSet:
         centers.append(center)
         lefts.append(left)
         rights.append(right)
-        flags.append(LaneFlags(
-            one_way=(attrs["one_way"] if "one_way" in attrs else "yes") != "no",
-            intersection=_is_virtual(bounds),
-            subtype=sub if sub in ("road", "highway") else "other",
-        ))
+        flags.append(
+            LaneFlags(
+                one_way=(attrs["one_way"] if "one_way" in attrs else "yes") != "no",
+                intersection=_is_virtual(bounds),
+                subtype=sub if sub in ("road", "highway") else "other",
+            )
+        )
     return build_lane_set(ids, centers, lefts, rights, flags)
 
 
@@ -261,8 +283,7 @@ def build_windows(df: pd.DataFrame, lanes: LaneSet, cfg: WindowConfig | None = N
     psi = np.where(mask, g["psi_rad"][ti[:, None], frames], 0.0).astype(np.float32)
     pf = starts[keep][wi] + h - 1
     agent_offsets = np.concatenate([[0], np.cumsum(np.bincount(wi, minlength=len(keep)))]).astype(np.int64)
-    lane_offsets, lane_idx = select_lanes(lanes.points, pos[:, h - 1], agent_offsets, cfg.lane_radius,
-                                          cfg.max_lanes)
+    lane_offsets, lane_idx = select_lanes(lanes.points, pos[:, h - 1], agent_offsets, cfg.lane_radius, cfg.max_lanes)
     return {
         "window": (starts[keep] // cfg.stride).astype(np.int32),
         "origin": origin,

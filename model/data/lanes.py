@@ -95,9 +95,7 @@ def build_lane_set(
             np.zeros((0, len(LANE_ATTRS)), np.float32),
             np.zeros(0, np.int64),
         )
-    return LaneSet(
-        np.concatenate(pts).astype(np.float32), np.concatenate(attrs), np.concatenate(src)
-    )
+    return LaneSet(np.concatenate(pts).astype(np.float32), np.concatenate(attrs), np.concatenate(src))
 
 
 def lane_distances(lane_points: np.ndarray, positions: np.ndarray, chunk: int = 512) -> np.ndarray:

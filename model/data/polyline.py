@@ -32,9 +32,7 @@ def num_pieces(points: np.ndarray, max_length: float) -> int:
     return max(1, int(np.ceil(arc_length(points)[-1] / max_length - 1e-9)))
 
 
-def cut_and_resample(
-    points: np.ndarray, max_length: float, num: int, pieces: int | None = None
-) -> np.ndarray:
+def cut_and_resample(points: np.ndarray, max_length: float, num: int, pieces: int | None = None) -> np.ndarray:
     """Cut an (N, 2) polyline into equal pieces of at most `max_length` and resample each.
 
     Args:

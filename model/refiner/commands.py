@@ -26,8 +26,14 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fallback-modes", choices=("none", "physics", "gt_noise"))
     p.add_argument("--num-threads", type=int)
     p.add_argument("--resume", action="store_true", help="continue from <out>/last.pt if it exists")
-    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=JSON",
-                   help="override any TrainConfig or RefinerConfig key, e.g. --set context=false --set dim=128")
+    p.add_argument(
+        "--set",
+        dest="settings",
+        action="append",
+        default=[],
+        metavar="KEY=JSON",
+        help="override any TrainConfig or RefinerConfig key, e.g. --set context=false --set dim=128",
+    )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -117,8 +117,9 @@ class TrainConfig(TrainSettings):
             raise ValueError(f"physics_prob must be in [0, 1], got {self.physics_prob}")
         if not 0.0 <= self.history_dropout <= 1.0:
             raise ValueError(f"history_dropout must be in [0, 1], got {self.history_dropout}")
-        if self.model.mode_embed_dim > 0 and (self.mix_prob > 0 or self.physics_prob > 0 or self.augment_prob > 0
-                                         or self.val_physics):
+        if self.model.mode_embed_dim > 0 and (
+            self.mix_prob > 0 or self.physics_prob > 0 or self.augment_prob > 0 or self.val_physics
+        ):
             raise ValueError(
                 "mode_embed_dim > 0 reads the embeddings of pred_dir's forecaster: mix_prob, physics_prob, "
                 "augment_prob and val_physics must be off (other modes have no matching embeddings)"

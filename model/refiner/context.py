@@ -22,8 +22,15 @@ class SceneContext(nn.Module):
     """(history, present poses, lanes) -> (B, A, D) context feature per agent."""
 
     def __init__(
-        self, dim: int, heads: int, dropout: float, agent_radius: float, lane_topk: int, lane_radius: float,
-        lane_points: int, lane_attr_dim: int,
+        self,
+        dim: int,
+        heads: int,
+        dropout: float,
+        agent_radius: float,
+        lane_topk: int,
+        lane_radius: float,
+        lane_points: int,
+        lane_attr_dim: int,
     ) -> None:
         super().__init__()
         self.agent_radius, self.lane_topk, self.lane_radius = agent_radius, lane_topk, lane_radius

@@ -7,9 +7,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 
-def joint_best_world(
-    pred: Tensor, gt: Tensor, fut_mask: Tensor, scored: Tensor, final_weight: float = 0.0
-) -> Tensor:
+def joint_best_world(pred: Tensor, gt: Tensor, fut_mask: Tensor, scored: Tensor, final_weight: float = 0.0) -> Tensor:
     """Index of the world with the lowest mean (ADE + final_weight x FDE) over the scored agents.
 
     Args:

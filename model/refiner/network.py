@@ -54,19 +54,21 @@ class SRefiner(nn.Module):
         self.traj_enc = MLP((t * 2 * self.pe.expansion, 2 * d, d))
         self.context = (
             SceneContext(
-                d, cfg.heads, cfg.dropout, cfg.tt_radius, cfg.context_lanes, cfg.context_lane_radius,
-                cfg.lane_points, cfg.lane_attr_dim,
+                d,
+                cfg.heads,
+                cfg.dropout,
+                cfg.tt_radius,
+                cfg.context_lanes,
+                cfg.context_lane_radius,
+                cfg.lane_points,
+                cfg.lane_attr_dim,
             )
             if cfg.context
             else None
         )
         self.fuse = MLP((2 * d, 2 * d, d)) if cfg.context else None
         self.embed_in = MLP((cfg.mode_embed_dim, 2 * d, d)) if cfg.mode_embed_dim > 0 else None
-        tt_in = (
-            topo.TT_FEATURES
-            if cfg.topology in ("softbraid_tt", "full_static", "full")
-            else topo.POSE_FEATURES
-        )
+        tt_in = topo.TT_FEATURES if cfg.topology in ("softbraid_tt", "full_static", "full") else topo.POSE_FEATURES
         self.tt_phi = MLP((tt_in, d, d, d))
         self.lane_enc = MLP((cfg.lane_points * 2 + cfg.lane_attr_dim, d, d))
         self.tl_lambda = MLP((topo.TL_FEATURES, d, d)) if self._tl_soft else None
@@ -123,6 +125,7 @@ class SRefiner(nn.Module):
         pose_edge = topo.relative_pose(origin, rot) if not self._tt_soft else None
         keys: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
         outs = []
+
         def scene_frame(y_local: Tensor) -> Tensor:
             return rotate(y_local.unflatten(-1, (cfg.fut_steps, 2)), rot_y) + origin[:, :, None, None]
 
@@ -266,8 +269,17 @@ def build_from_checkpoint(
 
 
 TRAINING_RUN_KEYS = (
-    "pred_dir", "mix_pred_dir", "mix_prob", "max_train_scenes", "epochs", "lr", "huber_beta", "final_weight",
-    "history_dropout", "physics_prob", "init_checkpoint",
+    "pred_dir",
+    "mix_pred_dir",
+    "mix_prob",
+    "max_train_scenes",
+    "epochs",
+    "lr",
+    "huber_beta",
+    "final_weight",
+    "history_dropout",
+    "physics_prob",
+    "init_checkpoint",
 )
 
 

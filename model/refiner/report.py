@@ -25,16 +25,32 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("refiner-report", help="ablation / robustness table of trained refiner runs on val")
     add_data_args(p)
     p.add_argument("--runs", type=Path, nargs="+", required=True, help="run directories with best.pt")
-    p.add_argument("--checkpoint", choices=("best", "last"), default="best",
-                   help="best.pt (best validation epoch) or last.pt (every run after the same number of epochs)")
+    p.add_argument(
+        "--checkpoint",
+        choices=("best", "last"),
+        default="best",
+        help="best.pt (best validation epoch) or last.pt (every run after the same number of epochs)",
+    )
     p.add_argument("--pred-dir", type=Path, default=paths.BASELINE_PREDICTIONS)
-    p.add_argument("--forecaster", choices=("baseline", "physics"), default="baseline",
-                   help="input modes: cached baseline predictions or the physics reference")
-    p.add_argument("--no-history", action="store_true",
-                   help="the refiner sees only each agent's present pose (a Refine request without history_xy)")
-    p.add_argument("--override", action="append", default=[], metavar="KEY=JSON",
-                   help="inference-time change of every run's network, e.g. topology=full_static "
-                        "(model.refiner.network.INFERENCE_OVERRIDES)")
+    p.add_argument(
+        "--forecaster",
+        choices=("baseline", "physics"),
+        default="baseline",
+        help="input modes: cached baseline predictions or the physics reference",
+    )
+    p.add_argument(
+        "--no-history",
+        action="store_true",
+        help="the refiner sees only each agent's present pose (a Refine request without history_xy)",
+    )
+    p.add_argument(
+        "--override",
+        action="append",
+        default=[],
+        metavar="KEY=JSON",
+        help="inference-time change of every run's network, e.g. topology=full_static "
+        "(model.refiner.network.INFERENCE_OVERRIDES)",
+    )
     p.add_argument("--max-val-scenes", type=int, default=0, help="0 = every validation scene")
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--threads", type=int, default=2)
@@ -119,10 +135,15 @@ def main(args: argparse.Namespace) -> int:
         r = s.result()
         r["fde_change"] = r["minJointFDE"] / base["minJointFDE"] - 1.0
         rows[name] = r
-    report = {"forecaster": args.forecaster, "refiner_history": "none" if args.no_history else "full",
-              "checkpoint": args.checkpoint, "overrides": overrides,
-              "val_recordings": recs, "seconds": round(time.time() - start, 1),
-              "rows": rows}
+    report = {
+        "forecaster": args.forecaster,
+        "refiner_history": "none" if args.no_history else "full",
+        "checkpoint": args.checkpoint,
+        "overrides": overrides,
+        "val_recordings": recs,
+        "seconds": round(time.time() - start, 1),
+        "rows": rows,
+    }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
     args.out.with_suffix(".md").write_text(markdown_table(rows))
@@ -131,8 +152,10 @@ def main(args: argparse.Namespace) -> int:
 
 
 def markdown_table(rows: dict[str, dict[str, float]]) -> str:
-    head = ("| run | minJointADE | minJointFDE | minJointMR (INTERPRET) | minJointMR (paper) | FDE change "
-            "| collision rate | off-lane rate |\n|---|---|---|---|---|---|---|---|\n")
+    head = (
+        "| run | minJointADE | minJointFDE | minJointMR (INTERPRET) | minJointMR (paper) | FDE change "
+        "| collision rate | off-lane rate |\n|---|---|---|---|---|---|---|---|\n"
+    )
     lines = []
     for name, r in rows.items():
         change = f"{100 * r['fde_change']:+.1f} %" if "fde_change" in r else "–"

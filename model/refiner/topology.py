@@ -94,7 +94,7 @@ def traj_traj(kin: Tensor, rot: Tensor) -> TrajTrajTopology:
     at_i = _at_step(onehot, k).unflatten(-1, (3, 2))  # (B, K, i, j, 3, 2): i's position, v, a at t_ij
     at_j = at_i.transpose(2, 3)  # agent j's, at t_ji = t_ij
     motion = torch.stack([at_i[..., 1:, :], at_j[..., 1:, :]], -2).flatten(-3, -2)  # v_i, v_j, a_i, a_j
-    delta = (at_j[..., :1, :] - at_i[..., :1, :])  # P_ji - P_ij, scene frame, (B, K, i, j, 1, 2)
+    delta = at_j[..., :1, :] - at_i[..., :1, :]  # P_ji - P_ij, scene frame, (B, K, i, j, 1, 2)
     local = rotate_inv(torch.cat([motion, delta], -2), rot[:, None, :, None, None])  # one rotation, frame i
     theta = soft_direction(local[..., 4, :], DIRECTION_SCALE)
     return TrajTrajTopology(torch.cat([local[..., :4, :].flatten(-2), d.unsqueeze(-1), theta], -1), d)

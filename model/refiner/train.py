@@ -136,8 +136,16 @@ class RefinerTask:
         batch, modes, emb = next(self.batches(self.train_ds, [idx], augment=True))
         x = to_device(batch, modes, self.device, emb)
         out = run_net(model, x)
-        loss = refinement_loss(out, x["fut_xy"], x["fut_mask"], x["agent_mask"], x["scored"], cfg.huber_beta,
-                               cfg.regress == "scored", cfg.final_weight)
+        loss = refinement_loss(
+            out,
+            x["fut_xy"],
+            x["fut_mask"],
+            x["agent_mask"],
+            x["scored"],
+            cfg.huber_beta,
+            cfg.regress == "scored",
+            cfg.final_weight,
+        )
         return loss, len(batch.pose)
 
     def batches(

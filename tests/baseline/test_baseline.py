@@ -149,8 +149,6 @@ def test_final_reg_weight_adds_the_last_step_huber_of_the_winner():
     assert weighted["reg"] == pytest.approx(path + 2.0 * 2.5, rel=1e-6)
 
 
-
-
 @pytest.mark.parametrize("far", [1.0, 300.0])
 def test_nearest_lanes_keep_index_order_on_exact_ties_at_any_distance(far):
     """Lanes sharing end points tie exactly. Far from an agent the old `+1e-6 * index` tie-break vanished in

@@ -81,8 +81,7 @@ def test_origin_and_values_match_raw_csv(raw, built) -> None:
         assert built["pose"][a, 2] == pytest.approx(row.psi_rad, abs=1e-6)
         nxt = raw[(raw.track_id == row.track_id) & (raw.frame_id == present + 1)]
         if len(nxt):
-            np.testing.assert_allclose(built["fut_xy"][a, 0] + built["origin"][j], nxt[["x", "y"]].iloc[0],
-                                       atol=1e-3)
+            np.testing.assert_allclose(built["fut_xy"][a, 0] + built["origin"][j], nxt[["x", "y"]].iloc[0], atol=1e-3)
             assert built["fut_psi"][a, 0] == pytest.approx(nxt.psi_rad.iloc[0], abs=1e-6)
         context = raw[raw.frame_id == present].track_id.sort_values().to_numpy()
         np.testing.assert_array_equal(built["track_ids"][ag], context)
@@ -119,8 +118,9 @@ def test_scored_agents_lie_on_lanes(built, lanes: LaneSet) -> None:
 def test_full_data_counts(shared_data_root: Path) -> None:
     """The spec's independently counted totals over every recording (lanes skipped to stay fast)."""
     data_root = shared_data_root
-    no_lanes = LaneSet(np.zeros((0, LANE_POINTS, 2), np.float32), np.zeros((0, LANE_ATTR_DIM), np.float32),
-                       np.zeros(0, np.int64))
+    no_lanes = LaneSet(
+        np.zeros((0, LANE_POINTS, 2), np.float32), np.zeros((0, LANE_ATTR_DIM), np.float32), np.zeros(0, np.int64)
+    )
     scenes = scored = 0
     for rec in ia.find_recordings(data_root):
         w = ia.build_windows(ia.read_tracks(ia.track_path(data_root, rec)), no_lanes)

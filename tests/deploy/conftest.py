@@ -29,8 +29,9 @@ def _venv_tool(name: str) -> str:
 
 def _apt_tool(name: str) -> str:
     if not shutil.which(name):
-        proc = subprocess.run([str(REPO / "scripts" / "ensure_tools.sh"), APT_TOOLS[name]],
-                              capture_output=True, text=True, timeout=300)
+        proc = subprocess.run(
+            [str(REPO / "scripts" / "ensure_tools.sh"), APT_TOOLS[name]], capture_output=True, text=True, timeout=300
+        )
         if proc.returncode != 0 or not shutil.which(name):
             pytest.fail(f"{name} missing and scripts/ensure_tools.sh could not install it:\n{proc.stderr}")
     return str(shutil.which(name))

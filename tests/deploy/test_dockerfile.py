@@ -33,7 +33,7 @@ def test_structure() -> None:
     assert ins[0] == ("ARG", "BASE_IMAGE=python:3.11-slim")
     froms = [a for i, a in ins if i == "FROM"]
     assert len(froms) == 2 and all(f.startswith("${BASE_IMAGE}") for f in froms)
-    runtime = ins[[i for i, _ in ins].index("FROM", 2):]  # the last stage
+    runtime = ins[[i for i, _ in ins].index("FROM", 2) :]  # the last stage
     user = [a for i, a in runtime if i == "USER"]
     assert user == ["10001:10001"]
     entry = json.loads(dict(runtime)["ENTRYPOINT"])  # exec form: python is PID 1 and gets SIGTERM
@@ -65,8 +65,7 @@ def health_server():
 
 
 def probe(addr: str, service: str) -> int:
-    cmd = [sys.executable, str(DEPLOY / "grpc_health_probe.py"), "--addr", addr, "--service", service,
-           "--timeout", "2"]
+    cmd = [sys.executable, str(DEPLOY / "grpc_health_probe.py"), "--addr", addr, "--service", service, "--timeout", "2"]
     return run(cmd, timeout=20).returncode
 
 

@@ -59,8 +59,19 @@ def test_kustomization_renders_every_resource(tool, tmp_path: Path) -> None:  # 
     listed = yaml.safe_load((K8S / "kustomization.yaml").read_text())["resources"]
     assert sorted(listed) == sorted(p.name for p in manifests())  # nothing unlisted, nothing missing
     kinds = sorted(d["kind"] for d in render(tool, K8S, tmp_path))
-    assert kinds == sorted(["ConfigMap", "Deployment", "HorizontalPodAutoscaler", "NetworkPolicy",
-                            "PodDisruptionBudget", "Service", "Service", "Service", "ServiceAccount"])
+    assert kinds == sorted(
+        [
+            "ConfigMap",
+            "Deployment",
+            "HorizontalPodAutoscaler",
+            "NetworkPolicy",
+            "PodDisruptionBudget",
+            "Service",
+            "Service",
+            "Service",
+            "ServiceAccount",
+        ]
+    )
 
 
 def test_queue_depth_overlay_adds_a_pods_metric(tool, tmp_path: Path) -> None:  # noqa: ANN001

@@ -17,8 +17,7 @@ from tests.deploy.conftest import DEPLOY, REPO, run
 PROM = DEPLOY / "prometheus"
 RULE_FILES = sorted((PROM / "rules").glob("*.yml"))
 DASHBOARD = DEPLOY / "grafana" / "srefiner.json"
-SUFFIXES = {"counter": ("_total", "_created"), "histogram": ("_bucket", "_sum", "_count", "_created"),
-            "gauge": ("",)}
+SUFFIXES = {"counter": ("_total", "_created"), "histogram": ("_bucket", "_sum", "_count", "_created"), "gauge": ("",)}
 GENERIC_LABELS = {"le", "instance", "job", "namespace", "pod"}
 NAME = re.compile(r"\bsrefiner_[a-z0-9_]+")
 
@@ -78,8 +77,13 @@ def test_rule_unit_tests_catch_a_changed_budget(tool, tmp_path: Path) -> None:  
 
 def test_every_expression_uses_declared_names_and_labels() -> None:
     names = declared()
-    recorded = {r["record"] for p in RULE_FILES for g in yaml.safe_load(p.read_text())["groups"]
-                for r in g["rules"] if "record" in r}
+    recorded = {
+        r["record"]
+        for p in RULE_FILES
+        for g in yaml.safe_load(p.read_text())["groups"]
+        for r in g["rules"]
+        if "record" in r
+    }
     assert len(exprs()) > 15
     for where, expr in exprs():
         used = set(NAME.findall(expr))
@@ -97,8 +101,14 @@ def test_every_expression_uses_declared_names_and_labels() -> None:
 
 def test_declared_names_include_the_brief(tmp_path: Path) -> None:
     names = declared()
-    for n in ("srefiner_scene_latency_seconds_bucket", "srefiner_queue_depth", "srefiner_ready",
-              "srefiner_rejections_total", "srefiner_requests_total", "srefiner_model_info"):
+    for n in (
+        "srefiner_scene_latency_seconds_bucket",
+        "srefiner_queue_depth",
+        "srefiner_ready",
+        "srefiner_rejections_total",
+        "srefiner_requests_total",
+        "srefiner_model_info",
+    ):
         assert n in names, n
     assert names["srefiner_scene_latency_seconds_bucket"] == {"method", "agents", "le"}
 
@@ -108,8 +118,12 @@ def test_metrics_md_matches_the_module() -> None:
     assert md.is_file(), "service/METRICS.md documents every metric and must exist"
     documented = set(re.findall(r"`(srefiner_[a-z0-9_]+)", md.read_text()))
     samples = declared()
-    families = {fam.name for obj in vars(server_metrics).values() if isinstance(obj, MetricWrapperBase)
-                for fam in obj.describe()}
+    families = {
+        fam.name
+        for obj in vars(server_metrics).values()
+        if isinstance(obj, MetricWrapperBase)
+        for fam in obj.describe()
+    }
     unknown = {d for d in documented if d not in samples and d not in families}
     assert not unknown, f"METRICS.md names not exported by service/metrics.py: {unknown}"
     undocumented = {f for f in families if f not in documented and f + "_total" not in documented}

@@ -69,8 +69,21 @@ def service(model_dir: Path, tmp_path_factory) -> Iterator[tuple[int, int]]:
     """(grpc port, metrics port) of a server subprocess on 127.0.0.1."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
     log = tmp_path_factory.mktemp("it_service") / "serve.log"
-    cmd = [sys.executable, "-m", "service", "--host", "127.0.0.1", "--port", "0", "--metrics-port", "0",
-           "--model-dir", str(model_dir), "--grace-s", "5"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "service",
+        "--host",
+        "127.0.0.1",
+        "--port",
+        "0",
+        "--metrics-port",
+        "0",
+        "--model-dir",
+        str(model_dir),
+        "--grace-s",
+        "5",
+    ]
     with open(log, "w") as out:
         proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=out, stderr=subprocess.STDOUT)
     try:
@@ -88,15 +101,20 @@ def service(model_dir: Path, tmp_path_factory) -> Iterator[tuple[int, int]]:
 def prometheus(tool, service: tuple[int, int], tmp_path_factory) -> Iterator[str]:  # noqa: ANN001
     """Base URL of a Prometheus scraping the service every second, with the project's rules loaded."""
     tmp = tmp_path_factory.mktemp("it_prometheus")
-    config = {"global": {"scrape_interval": "1s", "evaluation_interval": "1s"},
-              "rule_files": [str(p) for p in sorted((DEPLOY / "prometheus" / "rules").glob("*.yml"))],
-              "scrape_configs": [{"job_name": "srefiner",
-                                  "static_configs": [{"targets": [f"127.0.0.1:{service[1]}"]}]}]}
+    config = {
+        "global": {"scrape_interval": "1s", "evaluation_interval": "1s"},
+        "rule_files": [str(p) for p in sorted((DEPLOY / "prometheus" / "rules").glob("*.yml"))],
+        "scrape_configs": [{"job_name": "srefiner", "static_configs": [{"targets": [f"127.0.0.1:{service[1]}"]}]}],
+    }
     (tmp / "prometheus.yml").write_text(yaml.safe_dump(config))
     port = free_port()
-    cmd = [tool("prometheus"), f"--config.file={tmp / 'prometheus.yml'}",
-           f"--storage.tsdb.path={tmp / 'data'}", f"--web.listen-address=127.0.0.1:{port}",
-           "--log.level=warn"]
+    cmd = [
+        tool("prometheus"),
+        f"--config.file={tmp / 'prometheus.yml'}",
+        f"--storage.tsdb.path={tmp / 'data'}",
+        f"--web.listen-address=127.0.0.1:{port}",
+        "--log.level=warn",
+    ]
     with open(tmp / "prometheus.log", "w") as out:
         proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
@@ -161,8 +179,10 @@ def test_prometheus_scrapes_per_scene_latency(service, prometheus: str) -> None:
     count = 'sum by (agents) (srefiner_scene_latency_seconds_count{job="srefiner",method="Refine"})'
     assert by_agents(poll(prometheus, count, lambda r: by_agents(r) == want)) == want
 
-    p99 = ('histogram_quantile(0.99, sum by (le, agents) '
-           '(rate(srefiner_scene_latency_seconds_bucket{method="Refine"}[30s])))')
+    p99 = (
+        "histogram_quantile(0.99, sum by (le, agents) "
+        '(rate(srefiner_scene_latency_seconds_bucket{method="Refine"}[30s])))'
+    )
     rule = 'srefiner:scene_latency_seconds:p99_by_agents{method="Refine"}'
     for promql in (p99, rule):  # raw histogram, then the recording rule evaluated by this Prometheus
         q99 = by_agents(poll(prometheus, promql, lambda r: set(by_agents(r)) == set(want)))

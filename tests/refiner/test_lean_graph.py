@@ -31,8 +31,9 @@ SHIPPED = ARTIFACTS / "refiner.onnx"
 def padded_batch(real_scenes) -> dict[str, np.ndarray]:
     """Five real scenes in one batch, padded beyond the largest by 3 agents and 5 lanes; physics modes."""
     scenes = real_scenes[:5]
-    b = collate(scenes, min_agents=max(s.num_agents for s in scenes) + 3,
-                min_lanes=max(s.num_lanes for s in scenes) + 5)
+    b = collate(
+        scenes, min_agents=max(s.num_agents for s in scenes) + 3, min_lanes=max(s.num_lanes for s in scenes) + 5
+    )
     arrays = {**b.as_dict(), "modes": predict_physics(b.hist_xy, b.hist_mask, b.pose)}
     return {k: np.ascontiguousarray(arrays[k]) for k in INPUTS}
 

@@ -101,9 +101,7 @@ def test_overfits_a_few_real_scenes(real_scenes, inputs_of):
     opt = torch.optim.AdamW(model.parameters(), lr=2e-3)
     losses = []
     for _ in range(60):
-        loss = refinement_loss(
-            model(*model_args(x)), x["fut_xy"], x["fut_mask"], x["agent_mask"], x["scored"]
-        )
+        loss = refinement_loss(model(*model_args(x)), x["fut_xy"], x["fut_mask"], x["agent_mask"], x["scored"])
         opt.zero_grad()
         loss.backward()
         opt.step()

@@ -153,9 +153,13 @@ def test_present_pose_preselection_gives_every_mode_of_an_agent_the_same_lanes()
     east, north = _line((0.0, 0.0), (1.0, 0.0)), _line((0.0, 0.0), (0.0, 1.0))
     traj = torch.stack([east, north])[None, None]  # (1, A=1, K=2, T, 2)
     xs = torch.linspace(-5.0, 5.0, 10)
-    lanes = torch.stack([torch.stack([xs + 30.0, torch.full_like(xs, 1.0)], -1),  # ahead of mode 0
-                         torch.stack([torch.full_like(xs, 1.0), xs + 30.0], -1),  # ahead of mode 1
-                         torch.stack([xs, torch.full_like(xs, -2.0)], -1)])[None]  # at the present position
+    lanes = torch.stack(
+        [
+            torch.stack([xs + 30.0, torch.full_like(xs, 1.0)], -1),  # ahead of mode 0
+            torch.stack([torch.full_like(xs, 1.0), xs + 30.0], -1),  # ahead of mode 1
+            torch.stack([xs, torch.full_like(xs, -2.0)], -1),
+        ]
+    )[None]  # at the present position
     kin = topo.kinematics(traj, torch.zeros(1, 1, 2), DT)
     table = _table(lanes, torch.ones(1, 3, dtype=torch.bool))
     rot = rotation(torch.zeros(1, 1))

@@ -62,9 +62,7 @@ def test_epoch_validate_checkpoint_and_resume(cache_dir, tmp_path):
     assert resumed.sched.get_last_lr() == trainer.sched.get_last_lr()
     assert resumed.task.modes.rng.bit_generator.state == trainer.task.modes.rng.bit_generator.state
     best = resumed.fit(on_best=lambda h, b: (h.out / "best_metrics.json").write_text("{}"))
-    assert (
-        best["epoch"] == 2 and (tmp_path / "best.pt").exists() and (tmp_path / "best_metrics.json").exists()
-    )
+    assert best["epoch"] == 2 and (tmp_path / "best.pt").exists() and (tmp_path / "best_metrics.json").exists()
     assert (tmp_path / "log.jsonl").read_text().count('"kind": "epoch"') == 1
     shipped = load_checkpoint(tmp_path / "best.pt")  # the one schema, weights-only
     assert set(shipped) == {"config", "state_dict", "meta"} and "train_state" not in shipped["meta"]
@@ -137,8 +135,12 @@ def test_physics_inputs_mixed_per_scene_and_never_in_validation(real_scenes, tmp
     scenes = real_scenes[:8]
     rec = scenes[0].recording
     ids = [(s.recording, s.window) for s in scenes]
-    save_predictions(tmp_path / "main", rec, [np.full((s.num_agents, 6, 30, 2), 1e3, np.float32) for s in scenes],
-                     [s.window for s in scenes])
+    save_predictions(
+        tmp_path / "main",
+        rec,
+        [np.full((s.num_agents, 6, 30, 2), 1e3, np.float32) for s in scenes],
+        [s.window for s in scenes],
+    )
     batch = collate(scenes)
     physics = predict_physics(batch.hist_xy, batch.hist_mask, batch.pose)
     src = ModeSource(TrainConfig(pred_dir=str(tmp_path / "main"), physics_prob=0.5), [rec])

@@ -49,8 +49,14 @@ def make_server(model_dir) -> Iterator[Callable[..., ServerThread]]:
         # queue-wait shedding off unless a test sets it (test_admission does): the flow tests build queues,
         # behind one inference worker (the served default is one per core)
         base = ServiceConfig(
-            port=0, metrics_port=0, model_dir=model_dir, grace_s=5.0, max_queue_delay_ms=1.0,
-            max_queue_wait_ms=6e4, overload_queue_wait_ms=6e4, inference_workers=1,
+            port=0,
+            metrics_port=0,
+            model_dir=model_dir,
+            grace_s=5.0,
+            max_queue_delay_ms=1.0,
+            max_queue_wait_ms=6e4,
+            overload_queue_wait_ms=6e4,
+            inference_workers=1,
         )
         st = ServerThread(dataclasses.replace(base, **overrides))
         started.append(st)
@@ -76,8 +82,21 @@ def _openssl(*args: str) -> None:
 
 def _ca(d: Path, name: str) -> tuple[Path, Path]:
     key, crt = d / f"{name}.key", d / f"{name}.crt"
-    _openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj", f"/CN={name}",
-             "-keyout", str(key), "-out", str(crt))
+    _openssl(
+        "req",
+        "-x509",
+        "-newkey",
+        "rsa:2048",
+        "-nodes",
+        "-days",
+        "2",
+        "-subj",
+        f"/CN={name}",
+        "-keyout",
+        str(key),
+        "-out",
+        str(crt),
+    )
     return key, crt
 
 
@@ -85,8 +104,23 @@ def _leaf(d: Path, name: str, ca: tuple[Path, Path], san: str) -> tuple[Path, Pa
     key, csr, crt, ext = d / f"{name}.key", d / f"{name}.csr", d / f"{name}.crt", d / f"{name}.ext"
     ext.write_text(f"subjectAltName={san}\n")
     _openssl("req", "-newkey", "rsa:2048", "-nodes", "-subj", f"/CN={name}", "-keyout", str(key), "-out", str(csr))
-    _openssl("x509", "-req", "-in", str(csr), "-CA", str(ca[1]), "-CAkey", str(ca[0]), "-CAcreateserial",
-             "-days", "2", "-extfile", str(ext), "-out", str(crt))
+    _openssl(
+        "x509",
+        "-req",
+        "-in",
+        str(csr),
+        "-CA",
+        str(ca[1]),
+        "-CAkey",
+        str(ca[0]),
+        "-CAcreateserial",
+        "-days",
+        "2",
+        "-extfile",
+        str(ext),
+        "-out",
+        str(crt),
+    )
     return key, crt
 
 

@@ -31,9 +31,9 @@ class TinyRefiner(nn.Module):
         hist = ((hist_xy - pose[:, :, None, :2]) * hist_mask[..., None].float()).sum(2)  # (B, A, 2)
         rel = modes - pose[:, :, None, None, :2]
         feat = torch.cat([rel * 0.01, pose[:, :, None, None, :].expand(*modes.shape[:-1], 3) * 0.01], -1)
-        lane_term = (
-            lanes.sum((1, 2, 3)) * 0.0 + lane_attr.sum((1, 2)) * 0.0 + lane_mask.float().sum(1) * 0.0
-        )[:, None, None, None, None]
+        lane_term = (lanes.sum((1, 2, 3)) * 0.0 + lane_attr.sum((1, 2)) * 0.0 + lane_mask.float().sum(1) * 0.0)[
+            :, None, None, None, None
+        ]
         out = modes + 0.1 * self.mlp(feat) + lane_term + 0.01 * hist[:, :, None, None, :]
         out = out * agent_mask[:, :, None, None, None].float()
         if self.nan_above is not None:
@@ -74,9 +74,7 @@ def export_fixtures(out: Path, nan_above: float | None = None) -> Path:
     torch.set_num_threads(1)
     meta = {"version": "test-0", "training_data": "none (test fixture)"}
     ref = TinyRefiner(nan_above)
-    export_onnx(
-        ref, io_spec.REFINER_CONTRACT, example_inputs(io_spec.REFINER_CONTRACT), out / "refiner.onnx", meta
-    )
+    export_onnx(ref, io_spec.REFINER_CONTRACT, example_inputs(io_spec.REFINER_CONTRACT), out / "refiner.onnx", meta)
     base = TinyBaseline()
     export_onnx(
         base,

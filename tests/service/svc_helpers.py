@@ -30,8 +30,18 @@ def start_subprocess_server(model_dir, metrics_port: int, *flags: str, drain_del
     """`python -m service` on 127.0.0.1 (gRPC port 0) with these extra flags; returns (Popen, gRPC port) once
     it logs "ready". The caller stops it (SIGTERM, then kill in a finally)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "SREFINER_DRAIN_DELAY_S": str(drain_delay_s)}
-    cmd = [sys.executable, "-m", "service", "--port", "0", "--metrics-port", str(metrics_port),
-           "--model-dir", str(model_dir), *flags]
+    cmd = [
+        sys.executable,
+        "-m",
+        "service",
+        "--port",
+        "0",
+        "--metrics-port",
+        str(metrics_port),
+        "--model-dir",
+        str(model_dir),
+        *flags,
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     deadline = time.monotonic() + 30
     port = None

@@ -38,8 +38,15 @@ def test_one_maximal_batch_does_not_pin_the_estimate_of_small_ones():
 
 def _arrays(agents: int) -> SceneArrays:
     z = np.zeros((agents, 3), np.float32)
-    return SceneArrays(np.arange(agents), z, None, np.zeros((agents, 10, 2)), np.ones((agents, 10), bool),
-                       np.zeros((0, 10, 2)), np.zeros((0, 6)))
+    return SceneArrays(
+        np.arange(agents),
+        z,
+        None,
+        np.zeros((agents, 10, 2)),
+        np.ones((agents, 10), bool),
+        np.zeros((0, 10, 2)),
+        np.zeros((0, 6)),
+    )
 
 
 def test_split_jobs_respects_both_caps_in_request_order():

@@ -19,12 +19,34 @@ def test_precedence_flags_env_defaults():
 
 @pytest.mark.parametrize(
     "bad",
-    [{"max_queue": 0}, {"port": 70000}, {"tls_cert": "/nonexistent.pem", "tls_key": "/nonexistent.key"},
-     {"tls_cert": "/x.pem"}, {"max_queue_delay_ms": -1}, {"token_file": "/nonexistent.tokens"},
-     {"tls_client_allow": "planner"}, {"max_queue_wait_ms": 0}, {"overload_queue_wait_ms": 900.0},
-     {"max_concurrent_streams": 0}, {"max_connection_age_s": -1}, {"health_port": 70000}],
-    ids=["queue", "port", "tls_missing", "tls_half", "delay", "token_missing", "allow_without_mtls", "wait",
-         "overload_above_max", "streams", "age", "health_port"],
+    [
+        {"max_queue": 0},
+        {"port": 70000},
+        {"tls_cert": "/nonexistent.pem", "tls_key": "/nonexistent.key"},
+        {"tls_cert": "/x.pem"},
+        {"max_queue_delay_ms": -1},
+        {"token_file": "/nonexistent.tokens"},
+        {"tls_client_allow": "planner"},
+        {"max_queue_wait_ms": 0},
+        {"overload_queue_wait_ms": 900.0},
+        {"max_concurrent_streams": 0},
+        {"max_connection_age_s": -1},
+        {"health_port": 70000},
+    ],
+    ids=[
+        "queue",
+        "port",
+        "tls_missing",
+        "tls_half",
+        "delay",
+        "token_missing",
+        "allow_without_mtls",
+        "wait",
+        "overload_above_max",
+        "streams",
+        "age",
+        "health_port",
+    ],
 )
 def test_invalid_values_fail_at_start(bad):
     with pytest.raises(ValueError, match="invalid service config"):

@@ -41,15 +41,26 @@ def _refined(res: pb.RefineResponse) -> list[bytes]:
 
 
 def _statuses(res: pb.RefineResponse) -> list[tuple]:
-    return [(r.scene_id, r.status.code, r.status.message, [(v.field, v.description) for v in r.status.violations])
-            for r in res.results]
+    return [
+        (r.scene_id, r.status.code, r.status.message, [(v.field, v.description) for v in r.status.violations])
+        for r in res.results
+    ]
 
 
 def _refine_both(srv, request: pb.RefineRequest, tmp_path: Path) -> tuple[pb.RefineResponse, pb.RefineResponse]:  # noqa: ANN001
     (tmp_path / "req.pb").write_bytes(request.SerializeToString())
     out = tmp_path / "res.pb"
-    run = _cpp("--target", f"127.0.0.1:{srv.port}", "--in", str(tmp_path / "req.pb"), "--out", str(out),
-               "--deadline-ms", "20000", "--quiet")
+    run = _cpp(
+        "--target",
+        f"127.0.0.1:{srv.port}",
+        "--in",
+        str(tmp_path / "req.pb"),
+        "--out",
+        str(out),
+        "--deadline-ms",
+        "20000",
+        "--quiet",
+    )
     assert run.returncode == 0, run.stdout + run.stderr
     return pb.RefineResponse.FromString(out.read_bytes()), srv.stub.Refine(request, timeout=20)
 
@@ -111,11 +122,21 @@ def test_bearer_token_is_required_and_sent(make_server, real_request, tmp_path):
 
 def test_mtls_with_a_client_certificate(make_server, real_request, pki, tmp_path):
     key, crt = pki["server"]
-    srv = make_server(model_dir=ARTIFACTS, tls_cert=crt, tls_key=key, tls_client_ca=pki["ca"][1],
-                      tls_client_allow="planner.example")
+    srv = make_server(
+        model_dir=ARTIFACTS, tls_cert=crt, tls_key=key, tls_client_ca=pki["ca"][1], tls_client_allow="planner.example"
+    )
     (tmp_path / "req.pb").write_bytes(real_request.SerializeToString())
-    base = ("--target", f"127.0.0.1:{srv.port}", "--in", str(tmp_path / "req.pb"), "--deadline-ms", "20000",
-            "--tls-ca", str(pki["ca"][1]), "--quiet")
+    base = (
+        "--target",
+        f"127.0.0.1:{srv.port}",
+        "--in",
+        str(tmp_path / "req.pb"),
+        "--deadline-ms",
+        "20000",
+        "--tls-ca",
+        str(pki["ca"][1]),
+        "--quiet",
+    )
     planner_key, planner_crt = pki["planner"]
     ok = _cpp(*base, "--tls-cert", str(planner_crt), "--tls-key", str(planner_key))
     assert ok.returncode == 0, ok.stdout + ok.stderr

@@ -106,11 +106,7 @@ def test_cancelled_call_is_dropped(make_server):
 
 
 def _health(channel, service: str) -> int:
-    return (
-        health_pb2_grpc.HealthStub(channel)
-        .Check(health_pb2.HealthCheckRequest(service=service), timeout=5)
-        .status
-    )
+    return health_pb2_grpc.HealthStub(channel).Check(health_pb2.HealthCheckRequest(service=service), timeout=5).status
 
 
 def test_health_not_serving_until_warm_then_not_serving_on_drain(make_server, monkeypatch):
@@ -163,11 +159,7 @@ def test_metrics_increase_and_are_exported(server):
     # 5 and 20 agents: padding the first to 20 would triple its slots, so the two scenes run as two batches
     assert metric("srefiner_inference_seconds_count", model="refiner") == before["inf"] + 2
     assert metric("srefiner_queue_time_seconds_count", model="refiner") == before["queue"] + 2
-    text = (
-        urllib.request.urlopen(f"http://127.0.0.1:{server.server.metrics_port}/metrics", timeout=5)
-        .read()
-        .decode()
-    )
+    text = urllib.request.urlopen(f"http://127.0.0.1:{server.server.metrics_port}/metrics", timeout=5).read().decode()
     for name in (
         "srefiner_scene_latency_seconds_bucket",
         "srefiner_request_latency_seconds",
@@ -215,9 +207,7 @@ def test_request_limits_are_refused_before_any_model_work(server):
 
 def test_bounded_concurrent_load_batches_requests(server):
     before_batches = _ran()
-    reqs = [
-        pb.RefineRequest(scenes=[synthetic_scene(f"c{i}", agents=2 + i % 30, seed=i)]) for i in range(160)
-    ]
+    reqs = [pb.RefineRequest(scenes=[synthetic_scene(f"c{i}", agents=2 + i % 30, seed=i)]) for i in range(160)]
     with ThreadPoolExecutor(8) as pool:
         results = list(pool.map(lambda r: server.stub.Refine(r, timeout=10), reqs))
     assert all(r.results[0].status.code == 0 for r in results)

@@ -80,4 +80,3 @@ def test_shipped_models_answer_malformed_requests_without_internal(make_server):
     report = run_fuzz(srv.channel, 1700, seed=0)
     assert report["unknown_or_internal"] == 0, report["failures"]
     assert report["valid_request_unchanged"] and report["health_serving"]
-

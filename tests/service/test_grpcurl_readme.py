@@ -27,8 +27,7 @@ def _run(line: str, port: int) -> str:
     cmd, _, stdin_file = line.partition(" < ")
     args = shlex.split(cmd)
     stdin = (ROOT / stdin_file.strip()).read_text() if stdin_file else None
-    proc = subprocess.run([str(GRPCURL), *args[1:]], input=stdin, capture_output=True, text=True, cwd=ROOT,
-                          timeout=60)
+    proc = subprocess.run([str(GRPCURL), *args[1:]], input=stdin, capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert proc.returncode == 0, f"{line}\n{proc.stdout}{proc.stderr}"
     return proc.stdout
 

@@ -39,10 +39,7 @@ def _real_proto(scene, modes):
 def test_refine_round_trip_equals_onnxruntime(server, model_dir, real_scenes):
     scenes = real_scenes[:3]
     rng = np.random.default_rng(0)
-    modes = [
-        s.pose[:, None, None, :2] + rng.normal(0, 2, (s.num_agents, K, T, 2)).astype(np.float32)
-        for s in scenes
-    ]
+    modes = [s.pose[:, None, None, :2] + rng.normal(0, 2, (s.num_agents, K, T, 2)).astype(np.float32) for s in scenes]
     resp = server.stub.Refine(
         pb.RefineRequest(scenes=[_real_proto(s, m) for s, m in zip(scenes, modes, strict=True)]), timeout=10
     )
@@ -67,8 +64,13 @@ def test_refine_without_history_uses_only_the_present_pose(server, model_dir, re
     present_only[..., -1] = True
     hist_xy = np.broadcast_to(s.pose[None, :, None, :2], (1, s.num_agents, H, 2)).astype(np.float32)
     feeds = {
-        "modes": modes[None], "hist_xy": hist_xy, "hist_mask": present_only, "pose": s.pose[None],
-        "agent_mask": np.ones((1, s.num_agents), bool), "lanes": s.lanes[None], "lane_attr": s.lane_attr[None],
+        "modes": modes[None],
+        "hist_xy": hist_xy,
+        "hist_mask": present_only,
+        "pose": s.pose[None],
+        "agent_mask": np.ones((1, s.num_agents), bool),
+        "lanes": s.lanes[None],
+        "lane_attr": s.lane_attr[None],
         "lane_mask": np.ones((1, s.num_lanes), bool),
     }
     np.testing.assert_allclose(blind, _direct(model_dir, "refiner", feeds)[0][0], atol=1e-4)

@@ -18,6 +18,12 @@ def test_model_info_of_the_shipped_models_matches_their_sidecars(make_server):
     for got in (info.baseline, info.refiner):
         side = json.loads((ARTIFACTS / f"{got.name}.json").read_text())
         assert (got.version, got.sha256) == (side["version"], side["sha256"]) and got.version != "0.0.0"
-        labels = {"model": got.name, "version": side["version"], "sha256": side["sha256"],
-                  "onnxruntime": ort.__version__, "intra_op_threads": "1", "inter_op_threads": "1"}
+        labels = {
+            "model": got.name,
+            "version": side["version"],
+            "sha256": side["sha256"],
+            "onnxruntime": ort.__version__,
+            "intra_op_threads": "1",
+            "inter_op_threads": "1",
+        }
         assert metric("srefiner_model_info", **labels) == 1

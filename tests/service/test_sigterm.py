@@ -24,8 +24,9 @@ def _admitted(metrics_port: int) -> float:
 
 def _start(model_dir, metrics_port: int) -> tuple[subprocess.Popen, int]:  # noqa: ANN001
     # every request of the burst is admitted (shedding is tested in test_admission)
-    return start_subprocess_server(model_dir, metrics_port, "--grace-s", "10", "--max-queue-wait-ms", "60000",
-                                   "--overload-queue-wait-ms", "60000")
+    return start_subprocess_server(
+        model_dir, metrics_port, "--grace-s", "10", "--max-queue-wait-ms", "60000", "--overload-queue-wait-ms", "60000"
+    )
 
 
 def test_sigterm_drains_admitted_requests(model_dir):
