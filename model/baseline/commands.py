@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from model import paths
-from model.cli_args import add_data_args, parse_settings, take
+from model.cli_args import add_data_args, add_training_args, take, training_overrides
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,31 +39,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def add_train_args(p: argparse.ArgumentParser) -> None:
-    """Options of one baseline run (`train-baseline`, each fold of `crossfit`): a config file plus overrides;
-    every option left out keeps the file's value."""
+    """Options of one baseline run (`train-baseline`, each fold of `crossfit`)."""
     from model.baseline.train import DEFAULT_CONFIG
 
-    p.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="TrainConfig JSON ({'model': {...}, ...})")
-    p.add_argument("--epochs", type=int)
-    p.add_argument("--batch-size", type=int)
-    p.add_argument("--lr", type=float)
-    p.add_argument("--max-train-scenes", type=int, help="0 = all (for smoke runs)")
-    p.add_argument("--max-val-scenes", type=int, help="0 = all")
+    add_training_args(p, DEFAULT_CONFIG, "--set final_reg_weight=1 --set keep_epochs=1 --set refine_stage=true")
     p.add_argument(
         "--init-from",
         type=Path,
         default=None,
-        help="start from this checkpoint's weights and network config (fresh optimiser and schedule)",
-    )
-    p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt (wins over --init-from)")
-    p.add_argument(
-        "--set",
-        dest="settings",
-        action="append",
-        default=[],
-        metavar="KEY=JSON",
-        help="override any TrainConfig or BaselineConfig key, e.g. --set final_reg_weight=1 "
-        "--set keep_epochs=1 --set num_threads=1 --set refine_stage=true --set train_only=refine.",
+        help="start from this checkpoint's weights and network config (fresh optimiser and schedule; "
+        "--resume wins over it)",
     )
 
 
@@ -71,10 +56,9 @@ def train_config(args: argparse.Namespace):  # noqa: ANN201
     """The baseline TrainConfig that the parsed `train-baseline` / `crossfit` options describe."""
     from model.baseline.train import load_config
 
-    flags = {k: getattr(args, k) for k in ("epochs", "batch_size", "lr", "max_train_scenes", "max_val_scenes")}
     init = {"init_from": str(args.init_from)} if args.init_from is not None else {}
     try:
-        return load_config(args.config, **parse_settings(args.settings), **flags, **init)
+        return load_config(args.config, **training_overrides(args), **init)
     except (ValueError, TypeError) as e:
         raise SystemExit(f"train-baseline: {e}") from e
 

@@ -7,33 +7,18 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-from model.cli_args import parse_settings
+from model.cli_args import add_training_args, training_overrides
 from model.refiner.config import TOPOLOGIES, load_config
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "refiner.json"
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", type=Path, default=DEFAULT_CONFIG)
-    p.add_argument("--epochs", type=int)
-    p.add_argument("--batch-size", type=int)
-    p.add_argument("--lr", type=float)
+    add_training_args(p, DEFAULT_CONFIG, "--set context=false --set dim=128")
     p.add_argument("--cache-dir")
     p.add_argument("--pred-dir")
     p.add_argument("--data-root", type=Path)
-    p.add_argument("--max-train-scenes", type=int)
-    p.add_argument("--max-val-scenes", type=int)
     p.add_argument("--fallback-modes", choices=("none", "physics", "gt_noise"))
-    p.add_argument("--num-threads", type=int)
-    p.add_argument("--resume", action="store_true", help="continue from <out>/last.pt if it exists")
-    p.add_argument(
-        "--set",
-        dest="settings",
-        action="append",
-        default=[],
-        metavar="KEY=JSON",
-        help="override any TrainConfig or RefinerConfig key, e.g. --set context=false --set dim=128",
-    )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -50,18 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _overrides(args: argparse.Namespace) -> dict[str, object]:
-    keys = (
-        "epochs",
-        "batch_size",
-        "lr",
-        "cache_dir",
-        "pred_dir",
-        "max_train_scenes",
-        "max_val_scenes",
-        "fallback_modes",
-        "num_threads",
-    )
-    return {**parse_settings(args.settings), **{k: getattr(args, k) for k in keys if getattr(args, k) is not None}}
+    return training_overrides(args, "cache_dir", "pred_dir", "fallback_modes")
 
 
 def train_cli(args: argparse.Namespace) -> int:

@@ -58,6 +58,16 @@ class RefinerConfig:
     dt: float = io_spec.DT
 
     def __post_init__(self) -> None:
+        contract = {
+            "modes": io_spec.NUM_MODES,
+            "fut_steps": io_spec.FUT_STEPS,
+            "lane_points": io_spec.LANE_POINTS,
+            "lane_attr_dim": io_spec.LANE_ATTR_DIM,
+            "dt": io_spec.DT,
+        }
+        off = {k: (getattr(self, k), v) for k, v in contract.items() if getattr(self, k) != v}
+        if off:  # these mirror the tensor contract for the network's shapes; io_spec is their one source
+            raise ValueError(f"RefinerConfig cannot change the tensor contract (model/io_spec.py): {off}")
         if self.topology not in TOPOLOGIES:
             raise ValueError(f"topology must be one of {TOPOLOGIES}, got {self.topology!r}")
         if self.layers_per_iter < 1:

@@ -176,3 +176,11 @@ def test_modes_interact_only_with_mode_attention(real_inputs, mode_attention):
     m = x["agent_mask"]
     change = (a[m][:, 0] - b[m][:, 0]).abs().amax().item()  # mode 0 of every real agent
     assert (change > 1e-4) if mode_attention else (change == 0.0)
+
+
+def test_the_config_cannot_change_the_tensor_contract():
+
+    with pytest.raises(ValueError, match="tensor contract"):
+        RefinerConfig(fut_steps=20)
+    with pytest.raises(ValueError, match="tensor contract"):
+        RefinerConfig(modes=3)
