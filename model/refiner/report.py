@@ -127,8 +127,8 @@ def main(args: argparse.Namespace) -> int:
                     if preds is None:
                         raise SystemExit(f"{name} reads the baseline's mode embeddings: use --forecaster baseline")
                     extra["mode_embed"] = torch.from_numpy(preds.embeds(ids, batch.pose.shape[1]))
-                inputs = io_spec.REFINER_CONTRACT.feeds(feeds).values()
-                refined[name].update(model(*inputs, **extra).numpy(), batch)
+                net_in = io_spec.REFINER_CONTRACT.feeds(feeds).values()
+                refined[name].update(model(*net_in, **extra).numpy(), batch)
     base = inputs.result()
     rows = {"input": base}
     for name, s in refined.items():
