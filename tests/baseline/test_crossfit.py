@@ -45,3 +45,59 @@ def test_a_location_with_fewer_recordings_than_folds_is_spread_not_dropped():
 def test_bad_fold_counts_are_refused(recs, k, match):
     with pytest.raises(ValueError, match=match):
         fold_split(recs, k)
+
+
+def test_crossfit_end_to_end_on_two_locations_of_fixture_scenes(data_root, tmp_path):
+    """k = 2 fold baselines (tiny), each predicting the recordings it never saw; the summary names both."""
+    import json
+    import shutil
+
+    from helpers import SMALL_RECORDING
+
+    from tools.cli import main
+
+    src = next((data_root / "recorded_trackfiles").glob(f"{SMALL_RECORDING}.csv*"))
+    root = tmp_path / "root"
+    for loc in ("DR_USA_Intersection_EP0", "DR_USA_Intersection_EP1"):  # the same slice under 2 x 2 names
+        (root / "recorded_trackfiles" / loc).mkdir(parents=True)
+        for i in range(2):
+            shutil.copy(src, root / "recorded_trackfiles" / loc / f"vehicle_tracks_00{i}.csv.gz")
+        (root / "maps").mkdir(exist_ok=True)
+        shutil.copy(next((data_root / "maps").glob("*.osm")), root / "maps" / f"{loc}.osm")
+    out, pred = tmp_path / "run", tmp_path / "pred"
+    argv = [
+        "crossfit",
+        "--data-root",
+        str(root),
+        "--cache-dir",
+        str(tmp_path / "cache"),
+        "--folds",
+        "2",
+        "--epochs",
+        "1",
+        "--max-train-scenes",
+        "4",
+        "--set",
+        "width=16",
+        "--set",
+        "heads=2",
+        "--set",
+        "keep_epochs=0",
+        "--num-threads",
+        "1",
+        "--out",
+        str(out),
+        "--pred-dir",
+        str(pred),
+    ]
+    assert main(argv) == 0
+    summary = json.loads((out / "crossfit.json").read_text())
+    held = [set(f["held_out_recordings"]) for f in summary["folds"]]
+    assert len(held) == 2 and not held[0] & held[1] and all(len(h) == 2 for h in held)
+    assert all(f["held_out"]["scenes"] == 54 and f["epochs"] == 1 for f in summary["folds"])
+    assert sorted(p.name for p in pred.rglob("*.npz")) == [
+        "vehicle_tracks_000.npz",
+        "vehicle_tracks_000.npz",
+        "vehicle_tracks_001.npz",
+        "vehicle_tracks_001.npz",
+    ]
