@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
 from model import paths
 
 
@@ -61,23 +63,26 @@ def training_overrides(args: argparse.Namespace, *extra: str) -> dict[str, objec
 
 
 class Subset:
-    """The first `n` scenes of a dataset (smoke runs); same interface as SceneDataset for training."""
+    """Some scenes of a dataset (`indices`, sorted); same interface as SceneDataset for training."""
 
-    def __init__(self, dataset, n: int) -> None:  # noqa: ANN001
-        self.dataset, self.n = dataset, min(n, len(dataset))
+    def __init__(self, dataset, indices: np.ndarray) -> None:  # noqa: ANN001
+        self.dataset, self.indices = dataset, np.asarray(indices)
 
     def __len__(self) -> int:
-        return self.n
+        return len(self.indices)
 
     def __getitem__(self, i: int):  # noqa: ANN204
-        if not 0 <= i < self.n:
+        if not 0 <= i < len(self.indices):
             raise IndexError(i)
-        return self.dataset[i]
+        return self.dataset[int(self.indices[i])]
 
     def num_agents(self):  # noqa: ANN201
-        return self.dataset.num_agents()[: self.n]
+        return self.dataset.num_agents()[self.indices]
 
 
-def take(dataset, n: int):  # noqa: ANN001, ANN201
-    """`dataset` itself when n <= 0, else its first n scenes."""
-    return dataset if n <= 0 else Subset(dataset, n)
+def take(dataset, n: int, seed: int = 0):  # noqa: ANN001, ANN201
+    """`dataset` itself when n <= 0 or n >= its size, else a seeded random n of its scenes (in order): the same
+    subset rule as the refiner's `max_train_scenes` (model.batching.subset_indices)."""
+    from model.batching import subset_indices
+
+    return dataset if n <= 0 or n >= len(dataset) else Subset(dataset, subset_indices(len(dataset), n, seed))

@@ -23,10 +23,13 @@ def build(cls: type[T], values: dict[str, Any]) -> T:
     return cls(**values)
 
 
-def load_train_config(train_cls: type[T], model_cls: type, path: str | Path, **overrides: Any) -> T:
+def load_train_config(
+    train_cls: type[T], model_cls: type, path: str | Path, removed: tuple[str, ...] = (), **overrides: Any
+) -> T:
     """Read a `train_cls` JSON ({"model": {...}, ...}); non-None overrides replace top-level or model keys
-    (a key of both goes to the top level)."""
-    raw = json.loads(Path(path).read_text())
+    (a key of both goes to the top level). `removed`: top-level keys of earlier versions, ignored (so the
+    config.json of an earlier run still loads)."""
+    raw = {k: v for k, v in json.loads(Path(path).read_text()).items() if k not in removed}
     model = build(model_cls, raw.pop("model", {}))
     cfg = build(train_cls, {**raw, "model": model})
     top_keys = {f.name for f in fields(train_cls)}  # type: ignore[arg-type]

@@ -206,12 +206,18 @@ class Harness:
         decays: Callable[[str, nn.Parameter], bool] = lambda n, p: True,
         best_key: str = "minJointFDE",
         best_meta: dict[str, Any] | None = None,
+        find_unused_parameters: bool = False,
     ) -> None:
         """decays: which parameters get weight decay; best_key: the validation metric that picks best.pt (lower
-        is better); best_meta: recorded in best.pt besides the run's meta and its validation metrics."""
+        is better); best_meta: recorded in best.pt besides the run's meta and its validation metrics;
+        find_unused_parameters: for DDP, when some parameters get no gradient in a step (the baseline's)."""
         self.task, self.cfg, self.out, self.d = task, cfg, Path(out_dir), d or Dist()
         self.best_key, self.best_meta = best_key, best_meta or {}
-        self.model: nn.Module = DistributedDataParallel(task.net) if self.d.world > 1 else task.net
+        self.model: nn.Module = (
+            DistributedDataParallel(task.net, find_unused_parameters=find_unused_parameters)
+            if self.d.world > 1
+            else task.net
+        )
         self.steps_per_epoch = len(task.train_batches(0, self.d))
         trainable = [(n, p) for n, p in task.net.named_parameters() if p.requires_grad]
         self.opt, self.sched = make_optimizer(trainable, cfg, cfg.epochs * self.steps_per_epoch, decays)
@@ -236,7 +242,12 @@ class Harness:
             "optimizer": self.opt.state_dict(),
             "scheduler": self.sched.state_dict(),
             "batch_in_epoch": self.batch_in_epoch,
-            "rng": {"torch": torch.get_rng_state(), "python": random.getstate(), "task": self.task.rng_state()},
+            "rng": {
+                "torch": torch.get_rng_state(),
+                "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+                "python": random.getstate(),
+                "task": self.task.rng_state(),
+            },
         }
 
     def save(self, name: str = "last.pt", extra: dict[str, Any] | None = None, training: bool = True) -> None:
@@ -251,14 +262,18 @@ class Harness:
         path = self.out / "last.pt"
         if not path.exists():
             return False
-        ckpt = load_checkpoint(path, self.d.device)
+        ckpt = load_checkpoint(path, "cpu")  # RNG states must stay on the CPU; load_state_dict copies to the device
         meta, state = ckpt["meta"], ckpt["meta"]["train_state"]
         self.task.net.load_state_dict(ckpt["state_dict"])
         self.opt.load_state_dict(state["optimizer"])
         self.sched.load_state_dict(state["scheduler"])
         self.epoch, self.step, self.batch_in_epoch = meta["epoch"], meta["step"], state["batch_in_epoch"]
+        if self.batch_in_epoch < 0:  # converted from a schema that did not record it (scripts/convert_checkpoints)
+            self.batch_in_epoch = self.step - self.epoch * self.steps_per_epoch
         self.best, self.train_seconds, self.lineage = meta["best"], meta["train_seconds"], meta["lineage"]
         torch.set_rng_state(state["rng"]["torch"])
+        if state["rng"].get("cuda") and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(state["rng"]["cuda"])
         random.setstate(state["rng"]["python"])
         self.task.set_rng_state(state["rng"]["task"])
         return True
@@ -277,6 +292,7 @@ class Harness:
         todo = self.task.train_batches(self.epoch, self.d)[self.batch_in_epoch :]
         bar = tqdm(total=len(todo), desc=f"epoch {self.epoch}", disable=not self.d.main, leave=False)
         t0, scenes, total = time.perf_counter(), 0, 0.0
+        self._counted_at = t0
         for done, batch in enumerate(todo, start=1):
             loss, n = self.task.loss(self.model, batch)
             self.opt.zero_grad(set_to_none=True)
@@ -304,11 +320,18 @@ class Harness:
                     }
                 )
             if cfg.ckpt_every_steps and self.step % cfg.ckpt_every_steps == 0:
+                self._count_time()
                 self.save()
         bar.close()
+        self._count_time()
         elapsed = time.perf_counter() - t0
-        self.train_seconds += elapsed
         return {"loss": total / max(1, len(todo)), "scenes_per_s": scenes / max(1e-9, elapsed)}
+
+    def _count_time(self) -> None:
+        """Add the optimisation time since the last count to train_seconds (so a resumed run keeps it)."""
+        now = time.perf_counter()
+        self.train_seconds += now - self._counted_at
+        self._counted_at = now
 
     def fit(
         self,

@@ -44,14 +44,10 @@ LANE_SUBTYPES: Final[slice] = slice(LANE_ATTRS.index("subtype_road"), LANE_ATTRS
 SCENE_LANE_RADIUS: Final[float] = 60.0  # metres; lanes with a point this close to an agent's present position
 MAX_SCENE_LANES: Final[int] = 256  # cap on lanes stored per scene (nearest first)
 
-# --- neighbourhoods (paper defaults) -----------------------------------------------------------------
+# --- neighbourhoods reported by GetModelInfo (paper defaults; the refiner's other hyper-parameters are in
+# model/refiner/config.py) ----------------------------------------------------------------------------------
 TT_RADIUS: Final[float] = 50.0  # trajectory-trajectory radius tau_a, metres
 TL_RADIUS: Final[float] = 10.0  # trajectory-lane radius tau_l, metres
-LANE_TOPK: Final[int] = 8  # lanes gathered per trajectory (top-k nearest), flat in map size
-BRAID_EPS: Final[float] = 2.0  # metres, braid-topology threshold epsilon (about one vehicle width)
-REFINE_ITERS: Final[int] = 3  # iterations I
-CONTEXT_LANE_TOPK: Final[int] = 16  # lanes nearest each agent's present position read by the refiner's context
-CONTEXT_LANE_RADIUS: Final[float] = 30.0  # metres; of those, the ones with a point this close
 
 # --- service limits ----------------------------------------------------------------------------------
 MAX_AGENTS: Final[int] = 128  # per scene

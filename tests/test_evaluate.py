@@ -45,7 +45,7 @@ def _run(root: Path, tmp: Path, forecaster: str) -> dict:
 
 def test_forecasters_share_scenes_and_the_blind_baseline_is_worse(one_root, tmp_path):
     full, blind, physics = (_run(one_root, tmp_path, f) for f in ("baseline", "baseline-no-history", "physics"))
-    assert full["scenes"] == blind["scenes"] == physics["scenes"] >= 20
+    assert full["scenes"] == blind["scenes"] == physics["scenes"] == 27  # every window of the fixture
     assert blind["baseline"]["minJointFDE"] > 2 * full["baseline"]["minJointFDE"]  # no speed without history
     assert physics["models"]["baseline"] == "physics reference" and blind["forecaster"] == "baseline-no-history"
     for r in (full, blind, physics):

@@ -83,8 +83,8 @@ def fit_baseline(args: argparse.Namespace, train_recs: list[str], val_recs: list
     for name, recs in (("training", train_recs), ("validation", val_recs)):
         if not recs:
             raise SystemExit(f"train-baseline: no {name} recordings under {args.data_root} (model/data/split.py)")
-    train = take(SceneDataset(args.cache_dir, train_recs, args.data_root), cfg.max_train_scenes)
-    val = take(SceneDataset(args.cache_dir, val_recs, args.data_root), cfg.max_val_scenes)
+    train = take(SceneDataset(args.cache_dir, train_recs, args.data_root), cfg.max_train_scenes, cfg.seed)
+    val = take(SceneDataset(args.cache_dir, val_recs, args.data_root), cfg.max_val_scenes, 0)
     return fit(cfg, out, train, val, list(val_recs), args.resume)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from model.nn.attention import masked_softmax
 from model.nn.embedding import MLP as SharedMLP
 from model.nn.geometry import rotate, rotate_inv, rotation
 from model.nn.select import smallest_k
@@ -114,9 +115,7 @@ class RelativeAttention(nn.Module):
         if node is not None:
             kn, vn = self._split(self.k_node(node)), self._split(self.v_node(node))  # (B, W, J, h, d)
             logits = logits + torch.einsum("bwihd,bwjhd->bwhij", q, kn)
-        m = mask.unsqueeze(1).unsqueeze(2)  # (B, 1, 1, A, J)
-        logits = logits.masked_fill(~m, -1e9)
-        attn = torch.softmax(logits, dim=-1) * m.to(logits.dtype)
+        attn = masked_softmax(logits, mask.unsqueeze(1).unsqueeze(2))  # mask (B, 1, 1, A, J)
         out = torch.einsum("bwhij,bijhd->bwihd", attn, vp)
         if node is not None:
             out = out + torch.einsum("bwhij,bwjhd->bwihd", attn, vn)

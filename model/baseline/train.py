@@ -43,7 +43,7 @@ DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "baseline.jso
 @dataclass(frozen=True)
 class TrainConfig(TrainSettings):
     """One `srefiner train-baseline` run (values: model/configs/baseline.json, then --set overrides): the
-    harness's fields (model.harness.TrainSettings; max_train_scenes takes the first N scenes) and the baseline's."""
+    harness's fields (model.harness.TrainSettings) and the baseline's."""
 
     num_threads: int = 2
     model: BaselineConfig = field(default_factory=BaselineConfig)
@@ -100,17 +100,20 @@ def freeze_all_but(model: nn.Module, prefix: str) -> None:
         raise ValueError(f"train_only {prefix!r} matches no parameter of the network")
 
 
-def run_model(model: nn.Module, batch: SceneBatch, with_embeddings: bool = False) -> tuple[torch.Tensor, ...]:
-    """(modes, logits), or (modes, logits, per-mode embeddings (B, A, K, D)) with `with_embeddings`."""
+def run_model(
+    model: nn.Module, batch: SceneBatch, with_embeddings: bool = False, device: torch.device | None = None
+) -> tuple[torch.Tensor, ...]:
+    """(modes, logits), or (modes, logits, per-mode embeddings (B, A, K, D)) with `with_embeddings`; inputs are
+    moved to `device` (default: where they are, the CPU)."""
     t = to_torch(batch)
-    feeds = io_spec.BASELINE_CONTRACT.feeds(t).values()
+    feeds = [v.to(device) if device is not None else v for v in io_spec.BASELINE_CONTRACT.feeds(t).values()]
     if with_embeddings:
         return model.forward_with_embeddings(*feeds)  # type: ignore[operator, no-any-return]
     return model(*feeds)  # type: ignore[no-any-return]
 
 
 @torch.no_grad()
-def validate(model: nn.Module, batches: Any) -> dict[str, float]:
+def validate(model: nn.Module, batches: Any, device: torch.device | None = None) -> dict[str, float]:
     """minJoint* of the model's modes over `batches` (SceneBatch iterable)."""
     from model.metrics import Accumulator, score_batch
 
@@ -118,8 +121,8 @@ def validate(model: nn.Module, batches: Any) -> dict[str, float]:
     model.eval()
     acc = Accumulator()
     for batch in batches:
-        modes, _ = run_model(model, batch)
-        score_batch(acc, modes.numpy(), batch)
+        modes, _ = run_model(model, batch, device=device)
+        score_batch(acc, modes.cpu().numpy(), batch)
     model.train(was_training)
     return acc.result()
 
@@ -127,9 +130,10 @@ def validate(model: nn.Module, batches: Any) -> dict[str, float]:
 class BaselineTask:
     """The baseline's part of a training run (`model.harness.Task`)."""
 
-    def __init__(self, cfg: TrainConfig, train: Any, val: Any) -> None:
+    def __init__(self, cfg: TrainConfig, train: Any, val: Any, device: torch.device | None = None) -> None:
         """train, val: SceneDataset-like (len, [i], num_agents()); val may be None."""
         self.cfg, self.train, self.val = cfg, train, val
+        self.device = device or torch.device("cpu")
         torch.manual_seed(cfg.seed)
         self.net = BaselineForecaster(cfg.model)
         self.lineage: list[dict[str, Any]] = []
@@ -138,6 +142,7 @@ class BaselineTask:
             load_initial_weights(self.net, init["state_dict"])
             self.lineage = lineage_of(init)
         freeze_all_but(self.net, cfg.train_only)
+        self.net.to(self.device)
 
     def network_config(self) -> dict[str, Any]:
         return asdict(self.cfg.model)
@@ -153,8 +158,8 @@ class BaselineTask:
 
     def loss(self, model: nn.Module, idx: np.ndarray) -> tuple[torch.Tensor, int]:
         batch = collate([self.train[int(i)] for i in idx])
-        modes, logits = run_model(model, batch)
-        t = to_torch(batch)
+        modes, logits = run_model(model, batch, device=self.device)
+        t = {k: v.to(self.device) for k, v in to_torch(batch).items() if k in ("fut_xy", "fut_mask", "agent_mask")}
         mask = t["fut_mask"] & t["agent_mask"][..., None]
         loss, _ = joint_wta_loss(
             modes,
@@ -169,15 +174,21 @@ class BaselineTask:
     def validate(self) -> dict[str, float]:
         from model.data.dataset import iter_batches
 
-        return validate(self.net, iter_batches(self.val, 64, shuffle=False, seed=0)) if self.val is not None else {}
+        if self.val is None:
+            return {}
+        return validate(self.net, iter_batches(self.val, 64, shuffle=False, seed=0), self.device)
 
 
 def trainer(
     cfg: TrainConfig, out: Path, train: Any, val: Any, d: Dist | None = None, val_recordings: list[str] | None = None
 ) -> Harness:
     """The harness of one baseline run in `out` (weight decay on every trainable parameter)."""
-    task = BaselineTask(cfg, train, val)
-    h = Harness(task, cfg, out, d, best_meta={"val_recordings": list(val_recordings or [])})
+    d = d or Dist()
+    task = BaselineTask(cfg, train, val, d.device)
+    # the lane attention's node keys/values get no gradient in some steps: DDP must not wait for them
+    h = Harness(
+        task, cfg, out, d, best_meta={"val_recordings": list(val_recordings or [])}, find_unused_parameters=True
+    )
     h.lineage = task.lineage
     return h
 

@@ -29,20 +29,20 @@ class RefinerConfig:
     topology: Topology = "full"
     dim: int = 64
     heads: int = 4
-    iters: int = io_spec.REFINE_ITERS
+    iters: int = 3  # iterations I (paper)
     dropout: float = 0.1
     tt_radius: float = io_spec.TT_RADIUS
     tl_radius: float = io_spec.TL_RADIUS
-    lane_topk: int = io_spec.LANE_TOPK
-    braid_eps: float = io_spec.BRAID_EPS
+    lane_topk: int = 8  # lanes gathered per trajectory (top-k nearest), flat in map size
+    braid_eps: float = 2.0  # metres, braid threshold epsilon (about one vehicle width)
     preselect_stride: int = 10  # waypoint subsampling for the lane pre-selection; 0 = from the present position
     tl_search_stride: int = 1  # closest step to each lane: 1 = every step, s = coarse grid then +-(s-1) steps
     num_freqs: int = 6
     shared_iterations: bool = True  # one attention stack for all iterations (as the official code)
     layers_per_iter: int = 1  # T-T then T-L attention layers per iteration
     context: bool = False  # F0 also reads the scene: history, neighbours, lanes (model/refiner/context.py)
-    context_lanes: int = io_spec.CONTEXT_LANE_TOPK
-    context_lane_radius: float = io_spec.CONTEXT_LANE_RADIUS
+    context_lanes: int = 16  # lanes nearest each agent's present position read by the context
+    context_lane_radius: float = 30.0  # metres; of those, the ones with a point this close
     detach_topology: bool = True  # topology features from stop_grad(Y_{l-1}) (as the official code)
     # > 0: F0 also reads the forecaster's own per-(agent, mode) embedding of this width (the `Predict` variant,
     # tied to the network that produced it: the shipped baseline's decoder features); 0 = forecaster-agnostic.
@@ -136,9 +136,12 @@ class TrainConfig(TrainSettings):
             )
 
 
+REMOVED_KEYS = ("split",)  # never read; config.json files of runs before its removal still load
+
+
 def load_config(path: str | Path, **overrides: Any) -> TrainConfig:
     """Read a TrainConfig JSON ({"model": {...}, ...}); non-None overrides replace top-level or model keys."""
-    return load_train_config(TrainConfig, RefinerConfig, path, **overrides)
+    return load_train_config(TrainConfig, RefinerConfig, path, removed=REMOVED_KEYS, **overrides)
 
 
 def config_to_dict(cfg: TrainConfig | RefinerConfig) -> dict[str, Any]:

@@ -8,7 +8,6 @@ import importlib.util
 import json
 import os
 import re
-import socket
 import subprocess
 import sys
 import time
@@ -20,6 +19,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from helpers import free_port
 
 from service.metrics import agent_bucket
 from tests.deploy.conftest import DEPLOY, REPO
@@ -37,12 +37,6 @@ def _import(path: Path, name: str):  # noqa: ANN202
 
 
 smoke = _import(DEPLOY / "smoke_client.py", "srefiner_smoke_client")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")

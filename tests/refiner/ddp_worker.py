@@ -1,4 +1,5 @@
-"""torchrun worker for test_ddp.py: a few DDP steps on real scenes, then dump this rank's parameters.
+"""torchrun worker for test_train.py::test_torchrun_ddp_replicas_stay_identical: a few DDP steps on real scenes,
+then dump this rank's parameters.
 
 Usage: torchrun --nproc_per_node 2 tests/refiner/ddp_worker.py CACHE_DIR RECORDING OUT_DIR
 """

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -167,3 +168,24 @@ def test_init_checkpoint_starts_from_its_weights_and_val_physics_is_logged(cache
     # fallback_modes="physics" with no cached predictions: both sections refine the same physics modes
     assert val["physics_input_minJointFDE"] == val["input_minJointFDE"] > 0
     assert val["physics_minJointFDE"] == pytest.approx(val["minJointFDE"], rel=1e-6)
+
+
+def test_a_stopped_and_resumed_run_equals_an_uninterrupted_one(cache_dir, tmp_path):
+    """Dropout, history dropout and mixed physics inputs draw from every RNG: resume must restore them all."""
+    ds = SceneDataset(cache_dir, [RECORDING])
+    kw = {"history_dropout": 0.3, "physics_prob": 0.5, "ckpt_every_steps": 1}
+
+    def cfg(out):
+        c = _cfg(cache_dir, out, **kw)
+        return replace(c, model=replace(c.model, dropout=0.2))
+
+    straight = make_trainer(cfg(tmp_path / "a"), Dist(), ds, None)
+    straight.fit()
+    first = make_trainer(cfg(tmp_path / "b"), Dist(), ds, None)
+    first.train_epoch()  # stopped after epoch 0's first step would also do; last.pt is written every step
+    torch.manual_seed(123)  # a different process would start from other RNG states
+    resumed = make_trainer(cfg(tmp_path / "b"), Dist(), ds, None)
+    assert resumed.resume() and resumed.step == 2
+    resumed.fit()
+    for a, b in zip(straight.task.net.parameters(), resumed.task.net.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)

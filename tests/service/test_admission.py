@@ -126,13 +126,15 @@ def test_busy_server_sheds_before_decoding(make_server):
     srv.slow_down("refiner", 0.3)
     req = pb.RefineRequest(scenes=[synthetic_scene("w", agents=3)])
     srv.stub.Refine(req, timeout=10)  # the cost model learns ~0.3 s per batch
+    gate = srv.hold("refiner")
     before = metric("srefiner_rejections_total", reason="busy")
     first = srv.stub.Refine.future(req, timeout=10)
     _wait_running(srv)
     with pytest.raises(grpc.RpcError) as e:
         srv.stub.Refine(req, timeout=10)
     assert e.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED and "busy" in e.value.details()
-    assert not first.done()  # shed while the batch ahead still runs (0.3 s): at once, not after it
+    assert not first.done()  # shed while the batch ahead is still held: at once, not after it
+    gate.open()
     assert first.result().results[0].status.code == 0
     assert metric("srefiner_rejections_total", reason="busy") == before + 1
 
