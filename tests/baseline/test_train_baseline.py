@@ -132,40 +132,13 @@ def test_fit_writes_best_last_epoch_weights_and_the_shippable_checkpoint(four, t
 @pytest.mark.integration
 def test_torchrun_ddp_replicas_stay_identical(data_root, tmp_path):
     """Two processes (gloo): the baseline, whose lane node keys get no gradient in some steps, trains in DDP."""
-    import os
-    import subprocess
-    import sys
     from pathlib import Path
 
-    from helpers import SMALL_RECORDING, free_port
+    from helpers import SMALL_RECORDING, assert_replicas_identical_and_trained, torchrun_replicas
 
     from model.data.dataset import SceneDataset
 
     cache = tmp_path / "cache"
     SceneDataset(cache, [SMALL_RECORDING], data_root=data_root)  # built here, read by both workers
-    repo = Path(__file__).resolve().parents[2]
-    cmd = [
-        sys.executable,
-        "-m",
-        "torch.distributed.run",
-        "--nproc_per_node",
-        "2",
-        "--nnodes",
-        "1",
-        "--master_addr",
-        "127.0.0.1",
-        "--master_port",
-        str(free_port()),
-        str(repo / "tests" / "baseline" / "ddp_worker.py"),
-        str(cache),
-        SMALL_RECORDING,
-        str(tmp_path),
-    ]
-    env = {**os.environ, "PYTHONPATH": str(repo), "OMP_NUM_THREADS": "1", "GLOO_SOCKET_IFNAME": "lo"}
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=180)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    r0, r1 = (torch.load(tmp_path / f"rank{r}.pt") for r in (0, 1))
-    assert r0["steps"] == r1["steps"] == 2  # 8 scenes, batches of 2, sharded over 2 ranks
-    for a, b in zip(r0["final"], r1["final"], strict=True):
-        torch.testing.assert_close(a, b, rtol=0, atol=0)
-    assert sum(float((a - b).abs().sum()) for a, b in zip(r0["final"], r0["initial"], strict=True)) > 0
+    worker = Path(__file__).resolve().parent / "ddp_worker.py"
+    assert_replicas_identical_and_trained(torchrun_replicas(worker, cache, tmp_path), steps=2)

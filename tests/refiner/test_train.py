@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 import torch
-from helpers import SMALL_RECORDING, free_port
+from helpers import SMALL_RECORDING, assert_replicas_identical_and_trained, torchrun_replicas
 
 from model.data.dataset import SceneDataset
 from model.harness import Dist, load_checkpoint
@@ -74,32 +71,8 @@ def test_epoch_validate_checkpoint_and_resume(cache_dir, tmp_path):
 
 @pytest.mark.integration
 def test_torchrun_ddp_replicas_stay_identical(cache_dir, tmp_path):
-    cmd = [
-        sys.executable,
-        "-m",
-        "torch.distributed.run",
-        "--nproc_per_node",
-        "2",
-        "--nnodes",
-        "1",
-        "--master_addr",
-        "127.0.0.1",
-        "--master_port",
-        str(free_port()),
-        str(REPO / "tests" / "refiner" / "ddp_worker.py"),
-        str(cache_dir),
-        RECORDING,
-        str(tmp_path),
-    ]
-    env = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1", "GLOO_SOCKET_IFNAME": "lo"}
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    r0, r1 = (torch.load(tmp_path / f"rank{r}.pt") for r in (0, 1))
-    assert r0["steps"] == r1["steps"] == 2  # 8 scenes, batches of 2, sharded over 2 ranks
-    for a, b in zip(r0["final"], r1["final"], strict=True):
-        torch.testing.assert_close(a, b, rtol=0, atol=0)
-    moved = sum(float((a - b).abs().sum()) for a, b in zip(r0["final"], r0["initial"], strict=True))
-    assert moved > 0
+    ranks = torchrun_replicas(REPO / "tests" / "refiner" / "ddp_worker.py", cache_dir, tmp_path, timeout=120)
+    assert_replicas_identical_and_trained(ranks, steps=2)  # 8 scenes, batches of 2, sharded over 2 ranks
 
 
 def test_mixed_training_inputs_come_from_the_second_forecaster_per_scene(real_scenes, tmp_path):
