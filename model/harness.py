@@ -174,6 +174,7 @@ class Task(Protocol):
     """What a model brings to the harness."""
 
     net: nn.Module  # the bare network (the harness wraps it for DDP)
+    lineage: list[dict[str, Any]]  # the runs its initial weights came from, oldest first (`lineage_of`; [] if fresh)
 
     def network_config(self) -> dict[str, Any]: ...
 
@@ -223,7 +224,8 @@ class Harness:
         self.opt, self.sched = make_optimizer(trainable, cfg, cfg.epochs * self.steps_per_epoch, decays)
         self.epoch, self.step, self.batch_in_epoch = 0, 0, 0
         self.best, self.train_seconds = math.inf, 0.0
-        self.lineage: list[dict[str, Any]] = []  # the runs this one's initial weights came from, oldest first
+        self._counted_at = time.perf_counter()  # train_seconds counts optimisation time up to here
+        self.lineage: list[dict[str, Any]] = list(task.lineage)  # replaced by last.pt's on resume
 
     # --- state -------------------------------------------------------------------------------------------
     def meta(self) -> dict[str, Any]:

@@ -186,11 +186,9 @@ def trainer(
     d = d or Dist()
     task = BaselineTask(cfg, train, val, d.device)
     # the lane attention's node keys/values get no gradient in some steps: DDP must not wait for them
-    h = Harness(
+    return Harness(
         task, cfg, out, d, best_meta={"val_recordings": list(val_recordings or [])}, find_unused_parameters=True
     )
-    h.lineage = task.lineage
-    return h
 
 
 def fit(cfg: TrainConfig, out: Path, train: Any, val: Any, val_recordings: list[str], resume: bool) -> Path:

@@ -133,7 +133,7 @@ class RefinerTask:
 
     def loss(self, model: nn.Module, idx: np.ndarray) -> tuple[torch.Tensor, int]:
         cfg = self.cfg
-        batch, modes, emb = next(self.batches(self.train_ds, [idx], augment=True))
+        batch, modes, emb = self.prepare(self.train_ds, idx, augment=True)
         x = to_device(batch, modes, self.device, emb)
         out = run_net(model, x)
         loss = refinement_loss(
@@ -151,16 +151,21 @@ class RefinerTask:
     def batches(
         self, ds: SceneDataset, idx: list[np.ndarray], augment: bool = False
     ) -> Iterator[tuple[SceneBatch, np.ndarray, np.ndarray | None]]:
-        """(batch, modes, per-mode embeddings or None) per index array."""
-        embed = self.cfg.model.mode_embed_dim > 0
+        """`prepare` per index array."""
         for b in idx:
-            ids = [ds.scene_id(int(i)) for i in b]
-            batch = collate([ds[int(i)] for i in b])
-            if augment and self.cfg.history_dropout > 0:
-                hide = self.modes.rng.random(batch.agent_mask.shape) < self.cfg.history_dropout
-                batch = hide_history(batch, hide)
-            emb = self.modes.preds.embeds(ids, batch.pose.shape[1]) if embed else None
-            yield batch, self.modes(batch, ids, augment), emb
+            yield self.prepare(ds, b, augment)
+
+    def prepare(
+        self, ds: SceneDataset, idx: np.ndarray, augment: bool = False
+    ) -> tuple[SceneBatch, np.ndarray, np.ndarray | None]:
+        """(batch, modes, per-mode embeddings or None) of the scenes `idx`; `augment`: training perturbations."""
+        ids = [ds.scene_id(int(i)) for i in idx]
+        batch = collate([ds[int(i)] for i in idx])
+        if augment and self.cfg.history_dropout > 0:
+            hide = self.modes.rng.random(batch.agent_mask.shape) < self.cfg.history_dropout
+            batch = hide_history(batch, hide)
+        emb = self.modes.preds.embeds(ids, batch.pose.shape[1]) if self.cfg.model.mode_embed_dim > 0 else None
+        return batch, self.modes(batch, ids, augment), emb
 
     @torch.no_grad()
     def validate(self) -> dict[str, float]:
@@ -191,9 +196,7 @@ class RefinerTask:
 def trainer(cfg: TrainConfig, d: Dist, train_ds: SceneDataset, val_ds: SceneDataset | None) -> Harness:
     """The harness of one refiner run in cfg.out_dir."""
     task = RefinerTask(cfg, train_ds, val_ds, d.device)
-    harness = Harness(task, cfg, Path(cfg.out_dir), d, decays=decays)
-    harness.lineage = task.lineage
-    return harness
+    return Harness(task, cfg, Path(cfg.out_dir), d, decays=decays)
 
 
 def _write_best(h: Harness, best: dict[str, float]) -> None:
