@@ -53,6 +53,9 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
         help="SO_REUSEPORT: several server processes share the port (one per core)",
     )
     p.add_argument("--max-concurrent-streams", type=int, help="RPCs in flight per connection (default 64)")
+    p.add_argument(
+        "--lane-cache", type=int, help="decoded lane lists kept, keyed by their bytes (default 256; 0 = off)"
+    )
     p.add_argument("--max-connection-age-s", type=float, help="close connections after this age (default 300)")
     p.add_argument("--max-connection-age-grace-s", type=float, help="grace for RPCs of an aged connection (30)")
 

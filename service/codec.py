@@ -14,6 +14,7 @@ import numpy as np
 
 from model import io_spec
 from service._proto import refiner_pb2 as pb
+from service.lane_cache import LaneCache, lanes_key
 
 K, T, H = io_spec.NUM_MODES, io_spec.FUT_STEPS, io_spec.HIST_STEPS
 P, C = io_spec.LANE_POINTS, io_spec.LANE_ATTR_DIM
@@ -240,6 +241,14 @@ def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
     return pieces.astype(np.float32), attr[lane_of_piece]
 
 
+def _cached_lanes(scene: pb.Scene, path: str, cache: LaneCache | None) -> tuple[np.ndarray, np.ndarray]:
+    if cache is None or cache.capacity == 0 or not scene.lanes:
+        return _lanes(scene, path)
+    key = lanes_key(scene.lanes)
+    hit = cache.get(key)
+    return hit if hit is not None else cache.put(key, _lanes(scene, path))  # Invalid lanes are never stored
+
+
 def lane_attributes(lanes: Sequence[pb.Lane]) -> np.ndarray:
     """(N, C) float32 in io_spec.LANE_ATTRS order; missing width = 3.5 m; UNSPECIFIED subtype = road."""
     raw = np.array(
@@ -319,12 +328,15 @@ def cut_and_resample(
     return out, piece_lane
 
 
-def decode_scene(scene: pb.Scene, index: int, need_modes: bool, need_history: bool) -> SceneArrays:
-    """Validate and decode `scenes[index]`; raises Invalid with field paths."""
+def decode_scene(
+    scene: pb.Scene, index: int, need_modes: bool, need_history: bool, lane_cache: LaneCache | None = None
+) -> SceneArrays:
+    """Validate and decode `scenes[index]`; raises Invalid with field paths. With a `lane_cache`, lanes whose
+    bytes decoded before are reused (read-only arrays)."""
     path = f"scenes[{index}]"
     check_probs(scene.mode_probs, f"{path}.mode_probs")
     ids, pose, modes, hist_xy, hist_mask = _agents(scene, path, need_modes, need_history)
-    lanes, lane_attr = _lanes(scene, path)
+    lanes, lane_attr = _cached_lanes(scene, path, lane_cache)
     return SceneArrays(ids, pose, modes, hist_xy, hist_mask, lanes, lane_attr)
 
 

@@ -42,6 +42,9 @@ class ServiceConfig:
     reuse_port: let several server processes bind the same port (SO_REUSEPORT; the kernel spreads connections),
         one process per core; off by default so that a second server on a taken port fails loudly.
     max_concurrent_streams: RPCs in flight per HTTP/2 connection.
+    lane_cache: decoded lanes of this many distinct lane lists are kept (LRU, keyed by the lanes' bytes:
+        `service.lane_cache`), so a client resending the same map region skips their validation and
+        resampling; 0 = off.
     max_connection_age_s / max_connection_age_grace_s: connections are closed (GOAWAY) after this age, with
         this grace for their RPCs, so clients re-resolve and spread over replicas; 0 = no limit.
     """
@@ -74,6 +77,7 @@ class ServiceConfig:
     reflection: bool = False
     reuse_port: bool = False
     max_concurrent_streams: int = 64
+    lane_cache: int = 256
     max_connection_age_s: float = 300.0
     max_connection_age_grace_s: float = 30.0
 
@@ -94,6 +98,7 @@ class ServiceConfig:
             _check(getattr(self, name) >= 1, f"{name} must be >= 1")
         _check(self.max_queue_delay_ms >= 0, "max_queue_delay_ms must be >= 0")
         _check(self.max_batch_padding >= 0, "max_batch_padding must be >= 0")
+        _check(self.lane_cache >= 0, "lane_cache must be >= 0 (0 = off)")
         _check(
             0 < self.overload_queue_wait_ms <= self.max_queue_wait_ms,
             "need 0 < overload_queue_wait_ms <= max_queue_wait_ms",

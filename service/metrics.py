@@ -84,6 +84,9 @@ REJECTIONS = Counter(
 NONFINITE = Counter(
     "srefiner_nonfinite_outputs_total", "Scenes whose model output had NaN/Inf (answered INTERNAL)", ["model"]
 )
+LANE_CACHE = Counter(
+    "srefiner_lane_cache_lookups_total", "Scenes whose lanes were looked up in the lane cache, by result", ["result"]
+)
 READY = Gauge("srefiner_ready", "1 when models are loaded and warmed and the server is not draining")
 MODEL_INFO = Gauge(
     "srefiner_model_info",
@@ -93,6 +96,8 @@ MODEL_INFO = Gauge(
 
 for _reason in REJECT_REASONS:
     REJECTIONS.labels(_reason)
+for _result in ("hit", "miss"):
+    LANE_CACHE.labels(_result)
 
 
 def agent_bucket(n: int) -> str:

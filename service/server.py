@@ -30,6 +30,7 @@ from service.auth import TokenCheck, TokenInterceptor, read_tokens
 from service.batcher import BatchLimits, MicroBatcher
 from service.config import ServiceConfig
 from service.engine import Engine
+from service.lane_cache import LaneCache
 from service.pipeline import predict_batch, refine_batch
 from service.servicer import RefinerServicer, ServingState, add_to_server
 
@@ -57,7 +58,10 @@ class RefinerServer:
         self.executor = ThreadPoolExecutor(cfg.inference_workers, thread_name_prefix="srefiner-infer")
         self.decoder = ThreadPoolExecutor(1, thread_name_prefix="srefiner-decode")
         self.state = ServingState(
-            max_message_bytes=cfg.max_message_bytes, decoder=self.decoder, client_allow=cfg.client_allow
+            max_message_bytes=cfg.max_message_bytes,
+            decoder=self.decoder,
+            client_allow=cfg.client_allow,
+            lane_cache=LaneCache(cfg.lane_cache),
         )
         self.health = health.aio.HealthServicer()
         self.port = 0

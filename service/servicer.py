@@ -28,6 +28,7 @@ from service.auth import allowed
 from service.batcher import MicroBatcher
 from service.engine import Engine, ModelMeta
 from service.errors import ServiceError
+from service.lane_cache import LaneCache
 from service.pipeline import SceneOutput
 
 OK, INVALID, INTERNAL = (
@@ -83,6 +84,7 @@ class ServingState:
     max_message_bytes: int
     decoder: Executor | None = None  # thread for decoding large requests (None: always inline)
     client_allow: frozenset[str] = frozenset()  # mTLS identities allowed to call (empty: any)
+    lane_cache: LaneCache | None = None  # decoded lanes by their bytes (None: decode every scene's lanes)
     engine: Engine | None = None
     refine: MicroBatcher | None = None
     predict: MicroBatcher | None = None
@@ -211,9 +213,9 @@ class RefinerServicer:
         results: list[pb.SceneResult] = [pb.SceneResult(scene_id=s.scene_id) for s in request.scenes]
         if st.decoder is not None and request.ByteSize() > INLINE_DECODE_BYTES:
             loop = asyncio.get_running_loop()
-            valid, where = await loop.run_in_executor(st.decoder, _decode_all, request, results, refine)
+            valid, where = await loop.run_in_executor(st.decoder, _decode_all, request, results, refine, st.lane_cache)
         else:
-            valid, where = _decode_all(request, results, refine)
+            valid, where = _decode_all(request, results, refine, st.lane_cache)
         _check_pairs(valid)
         outputs: Sequence[SceneOutput] = []
         if valid:
@@ -254,13 +256,15 @@ def _check_pairs(valid: Sequence[codec.SceneArrays]) -> None:
         )
 
 
-def _decode_all(request: Any, results: list[pb.SceneResult], refine: bool) -> tuple[list[codec.SceneArrays], list[int]]:
+def _decode_all(
+    request: Any, results: list[pb.SceneResult], refine: bool, lane_cache: LaneCache | None = None
+) -> tuple[list[codec.SceneArrays], list[int]]:
     """Decode every scene; invalid ones get their INVALID_ARGUMENT status in `results` (request order)."""
     valid: list[codec.SceneArrays] = []
     where: list[int] = []
     for i, scene in enumerate(request.scenes):
         try:
-            valid.append(codec.decode_scene(scene, i, need_modes=refine, need_history=not refine))
+            valid.append(codec.decode_scene(scene, i, refine, not refine, lane_cache))
             where.append(i)
         except codec.Invalid as e:
             m.REJECTIONS.labels("invalid").inc()

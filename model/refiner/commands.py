@@ -41,7 +41,11 @@ def _overrides(args: argparse.Namespace) -> dict[str, object]:
 def train_cli(args: argparse.Namespace) -> int:
     from model.refiner.train import run
 
-    cfg = load_config(args.config, **_overrides(args), topology=args.topology, out_dir=args.out_dir)
+    overrides = _overrides(args)
+    for key in ("topology", "out_dir"):  # the flags win over --set topology=... / out_dir=...
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
+    cfg = load_config(args.config, **overrides)
     best = run(cfg, resume=args.resume, data_root=args.data_root)
     print(json.dumps(best))
     return 0

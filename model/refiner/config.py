@@ -11,6 +11,7 @@ from model.config_io import build, load_train_config
 from model.harness import TrainSettings
 
 Topology = Literal["none", "braid", "softbraid_tt", "full_static", "full"]
+TTAttention = Literal["edge_keys", "edge_bias"]
 TOPOLOGIES: tuple[Topology, ...] = ("none", "braid", "softbraid_tt", "full_static", "full")
 
 
@@ -40,6 +41,11 @@ class RefinerConfig:
     num_freqs: int = 6
     shared_iterations: bool = True  # one attention stack for all iterations (as the official code)
     layers_per_iter: int = 1  # T-T then T-L attention layers per iteration
+    # How phi(sigma(i <- j)) enters the trajectory-trajectory attention. edge_keys (the paper): keys and values
+    # LN(F_j + phi), every layer normalises and projects a (K, A, A, D) tensor. edge_bias: a per-head logit bias
+    # and a value offset projected from phi, q/k/v from the A tokens alone (model.nn.attention.
+    # EdgeBiasSelfAttention): the same inputs, about 8x less per-layer work on the pair axis.
+    tt_attention: TTAttention = "edge_keys"
     context: bool = False  # F0 also reads the scene: history, neighbours, lanes (model/refiner/context.py)
     context_lanes: int = 16  # lanes nearest each agent's present position read by the context
     context_lane_radius: float = 30.0  # metres; of those, the ones with a point this close
@@ -70,6 +76,8 @@ class RefinerConfig:
             raise ValueError(f"RefinerConfig cannot change the tensor contract (model/io_spec.py): {off}")
         if self.topology not in TOPOLOGIES:
             raise ValueError(f"topology must be one of {TOPOLOGIES}, got {self.topology!r}")
+        if self.tt_attention not in ("edge_keys", "edge_bias"):
+            raise ValueError(f"tt_attention must be edge_keys or edge_bias, got {self.tt_attention!r}")
         if self.layers_per_iter < 1:
             raise ValueError(f"layers_per_iter must be >= 1, got {self.layers_per_iter}")
 

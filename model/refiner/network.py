@@ -23,7 +23,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from model.nn.attention import NeighbourAttention
+from model.nn.attention import EdgeBiasSelfAttention, NeighbourAttention
 from model.nn.embedding import MLP, FourierEmbedding
 from model.nn.geometry import rotate, rotate_inv, rotation, safe_norm
 from model.refiner import topology as topo
@@ -37,7 +37,8 @@ class _Stage(nn.Module):
     def __init__(self, cfg: RefinerConfig) -> None:
         super().__init__()
         n = cfg.layers_per_iter
-        self.tt = nn.ModuleList(NeighbourAttention(cfg.dim, cfg.heads, cfg.dropout) for _ in range(n))
+        tt = EdgeBiasSelfAttention if cfg.tt_attention == "edge_bias" else NeighbourAttention
+        self.tt = nn.ModuleList(tt(cfg.dim, cfg.heads, cfg.dropout) for _ in range(n))
         self.tl = nn.ModuleList(NeighbourAttention(cfg.dim, cfg.heads, cfg.dropout) for _ in range(n))
         m = n if cfg.mode_attention else 0
         self.tm = nn.ModuleList(NeighbourAttention(cfg.dim, cfg.heads, cfg.dropout) for _ in range(m))
@@ -206,7 +207,10 @@ class SRefiner(nn.Module):
         agent's own modes,] then T-L attention."""
         for i, (tt, tl) in enumerate(zip(stage.tt, stage.tl, strict=True)):
             f = feat.transpose(1, 2)  # (B, K, A, D)
-            f = tt(f, f.unsqueeze(2) + tt_edge, tt_mask).transpose(1, 2)  # keys F_j + phi(sigma(i <- j))
+            if isinstance(tt, EdgeBiasSelfAttention):  # phi(sigma(i <- j)) as a logit bias and a value offset
+                f = tt(f, *tt.pair_terms(tt_edge), tt_mask).transpose(1, 2)
+            else:  # keys F_j + phi(sigma(i <- j))
+                f = tt(f, f.unsqueeze(2) + tt_edge, tt_mask).transpose(1, 2)
             if mode_edge is not None:
                 every = torch.ones_like(mode_edge[..., 0], dtype=torch.bool)
                 f = stage.tm[i](f, f.unsqueeze(2) + mode_edge, every)  # keys F_k' + phi(Y_k' - Y_k)

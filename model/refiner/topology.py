@@ -16,7 +16,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from model.nn.geometry import rotate_inv, safe_norm, soft_direction, velocity_acceleration
+from model.nn.geometry import rotate_inv, soft_direction, velocity_acceleration
 from model.nn.select import smallest_k
 
 TT_FEATURES: int = 11  # v_i, v_j, a_i, a_j (2 each), d_ij, (cos, sin) theta_ij
@@ -156,8 +156,9 @@ def preselect_lanes(traj: Tensor, lanes: Tensor, lane_mask: Tensor, k: int, stri
 
 class Lanes(NamedTuple):
     """A scene's lanes plus `pad` masked dummy lanes (so that every top-k is defined for any L >= 0):
-    points (B, L + pad, P, 2) scene frame, mask (B, L + pad) bool, and per lane [points, attributes, mask] packed
-    (B, L + pad, 2P + C + 1), so that one gather fetches everything about a selection of lanes."""
+    points (B, L + pad, P, 2) scene frame, mask (B, L + pad) bool, and per lane [x of its P points, y of its P
+    points, attributes, mask] packed (B, L + pad, 2P + C + 1), so that one gather fetches everything about a
+    selection of lanes, with the coordinates already apart (onnxruntime is slow on trailing axes of 2)."""
 
     points: Tensor
     mask: Tensor
@@ -165,9 +166,10 @@ class Lanes(NamedTuple):
 
 
 class LaneSelection(NamedTuple):
-    """Gathered lanes: points (..., M, P, 2) scene frame, attr (..., M, C), valid (..., M) bool."""
+    """Gathered lanes: x, y (..., M, P) scene-frame coordinates of their points, attr (..., M, C), valid (..., M)."""
 
-    points: Tensor
+    x: Tensor
+    y: Tensor
     attr: Tensor
     valid: Tensor
 
@@ -179,7 +181,8 @@ def lane_table(points: Tensor, attr: Tensor, mask: Tensor, pad: int) -> Lanes:
         return torch.cat([x, torch.zeros_like(x[:, :1]).expand(-1, pad, *x.shape[2:])], 1)
 
     points, attr, mask = padded(points), padded(attr), padded(mask)
-    return Lanes(points, mask, torch.cat([points.flatten(2), attr, mask.unsqueeze(-1).to(attr.dtype)], -1))
+    flag = mask.unsqueeze(-1).to(attr.dtype)
+    return Lanes(points, mask, torch.cat([points[..., 0], points[..., 1], attr, flag], -1))
 
 
 def gather_lanes(table: Tensor, idx: Tensor) -> Tensor:
@@ -190,42 +193,52 @@ def gather_lanes(table: Tensor, idx: Tensor) -> Tensor:
 
 
 def select_lanes(lanes: Lanes, idx: Tensor) -> LaneSelection:
-    """The lanes of `idx` (B, A, K, M) with one gather: points (B, A, K, M, P, 2), attr, valid."""
+    """The lanes of `idx` (B, A, K, M) with one gather: x, y (B, A, K, M, P), attr, valid."""
     g = gather_lanes(lanes.packed, idx)
-    n = lanes.points.shape[-2] * 2
-    return LaneSelection(g[..., :n].unflatten(-1, lanes.points.shape[-2:]), g[..., n:-1], g[..., -1] > 0.5)
+    n = lanes.points.shape[-2]
+    return LaneSelection(g[..., :n], g[..., n : 2 * n], g[..., 2 * n : -1], g[..., -1] > 0.5)
 
 
-def point_to_polyline(points: Tensor, lines: Tensor) -> tuple[Tensor, Tensor]:
-    """Distances and closest points from waypoints to lane polylines.
+def to_frame(x: Tensor, y: Tensor, origin: Tensor, rot: Tensor) -> Tensor:
+    """Scene-frame coordinates x, y (...) -> (..., 2) in the frame at origin (..., 2) with rotation rot
+    (..., 2, 2), both broadcastable to x: the floating-point operations of `rotate_inv(p - origin, rot)` on
+    separate components (a broadcast over a trailing axis of 2 is slow in onnxruntime)."""
+    rx, ry = x - origin[..., 0], y - origin[..., 1]
+    c, s = rot[..., 0, 0], rot[..., 1, 0]
+    return torch.stack([rx * c + ry * s, ry * c - rx * s], -1)
+
+
+def point_to_polyline(px: Tensor, py: Tensor, lx: Tensor, ly: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Distances and closest points from one point to each segment of a polyline, components apart.
 
     Args:
-        points: (..., T, 2); lines: (..., P, 2), same leading axes.
+        px, py: (..., 1) the point; lx, ly: (..., P) the polyline's points, same leading axes.
 
     Returns:
-        dist (..., T, P-1) to each segment, closest (..., T, P-1, 2) point on each segment.
+        dist (..., P-1) to each segment; cx, cy (..., P-1) the closest point on each segment.
     """
-    a, b = lines[..., :-1, :].unsqueeze(-3), lines[..., 1:, :].unsqueeze(-3)  # (..., 1, S, 2)
-    ab = b - a
-    ap = points.unsqueeze(-2) - a  # (..., T, S, 2)
-    u = ((ap * ab).sum(-1) / torch.clamp_min((ab * ab).sum(-1), 1e-9)).clamp(0.0, 1.0)
-    closest = a + u.unsqueeze(-1) * ab
-    return safe_norm(points.unsqueeze(-2) - closest), closest
+    ax, ay = lx[..., :-1], ly[..., :-1]
+    abx, aby = lx[..., 1:] - ax, ly[..., 1:] - ay
+    apx, apy = px - ax, py - ay
+    u = ((apx * abx + apy * aby) / torch.clamp_min(abx * abx + aby * aby, 1e-9)).clamp(0.0, 1.0)
+    cx, cy = ax + u * abx, ay + u * aby
+    dx, dy = px - cx, py - cy
+    return torch.sqrt(torch.clamp_min(dx * dx + dy * dy, 1e-12)), cx, cy
 
 
-def closest_steps(traj: Tensor, sel: Tensor, search_stride: int = 1) -> Tensor:
+def closest_steps(traj: Tensor, lx: Tensor, ly: Tensor, search_stride: int = 1) -> Tensor:
     """t_ik: per trajectory and gathered lane, the first step whose waypoint is nearest to a lane point.
 
     Args:
-        traj: (B, A, K, T, 2) scene frame; sel: (B, A, K, M, P, 2) the gathered lanes' points.
+        traj: (B, A, K, T, 2) scene frame; lx, ly: (B, A, K, M, P) the gathered lanes' point coordinates.
         search_stride: 1 = every step (exact); s > 1 = every s-th step first, then the 2s - 1 steps around the
             best of those (cheaper; differs only where the distance has two separate minima over time).
 
     Returns:
         (B, A, K, M) int64.
     """
-    steps, m, points = traj.shape[-2], sel.shape[-3], sel.shape[-2]
-    sx, sy = sel[..., 0].flatten(-2).unsqueeze(-2), sel[..., 1].flatten(-2).unsqueeze(-2)  # (B, A, K, 1, M*P)
+    steps, m, points = traj.shape[-2], lx.shape[-2], lx.shape[-1]
+    sx, sy = lx.flatten(-2).unsqueeze(-2), ly.flatten(-2).unsqueeze(-2)  # (B, A, K, 1, M*P)
     coarse = traj[..., ::search_stride, :]
     # distances laid out (T, M * P) (contiguous inner span), min over P, then the first T reaching it (= the
     # flat (T, P) argmin's step)
@@ -238,8 +251,8 @@ def closest_steps(traj: Tensor, sel: Tensor, search_stride: int = 1) -> Tensor:
     cand = torch.clamp(best.unsqueeze(-1) * search_stride + offsets, 0, steps - 1)  # (B, A, K, M, W), ascending
     way = torch.gather(traj, 3, cand.flatten(-2).unsqueeze(-1).expand(-1, -1, -1, -1, 2))  # (B, A, K, M*W, 2)
     way = way.unflatten(3, (m, -1))  # (B, A, K, M, W, 2)
-    ex = way[..., 0].unsqueeze(-1) - sel[..., 0].unsqueeze(-2)  # (B, A, K, M, W, P)
-    ey = way[..., 1].unsqueeze(-1) - sel[..., 1].unsqueeze(-2)
+    ex = way[..., 0].unsqueeze(-1) - lx.unsqueeze(-2)  # (B, A, K, M, W, P)
+    ey = way[..., 1].unsqueeze(-1) - ly.unsqueeze(-2)
     pick = torch.argmin((ex * ex + ey * ey).amin(-1), -1, keepdim=True)  # (B, A, K, M, 1)
     return torch.gather(cand, -1, pick)[..., 0]
 
@@ -265,18 +278,19 @@ def traj_lane(
         present = origin[:, :, None, None].expand(-1, -1, traj.shape[2], 1, -1)
         idx = preselect_lanes(present, lanes.points, lanes.mask, k, 1)
     chosen = select_lanes(lanes, idx)
-    sel = chosen.points  # (B, A, K, M, P, 2)
+    lx, ly = chosen.x, chosen.y  # (B, A, K, M, P)
     # t_ik from waypoint-to-lane-point distances, then the exact point-to-polyline distance for that waypoint only
-    onehot_t = _onehot(closest_steps(traj, sel, search_stride), traj.shape[-2], traj)  # (B, A, K, M, T)
-    at = _at_step(onehot_t, kin).unflatten(-1, (3, 2))  # (B, A, K, M, 3, 2): C_ik, v_i, a_i at t_ik
-    way_pt = at[..., 0, :]
-    dist, closest = point_to_polyline(way_pt.unsqueeze(-2), sel)  # (B, A, K, M, 1, S)
-    onehot_s = _onehot(torch.argmin(dist[..., 0, :], -1), dist.shape[-1], dist)  # first segment wins ties
-    d = (dist[..., 0, :] * onehot_s).sum(-1)
-    lane_pt = (closest[..., 0, :, :] * onehot_s.unsqueeze(-1)).sum(-2)  # (B, A, K, M, 2)
+    onehot_t = _onehot(closest_steps(traj, lx, ly, search_stride), traj.shape[-2], traj)  # (B, A, K, M, T)
+    at = _at_step(onehot_t, kin)  # (B, A, K, M, 6): C_ik, v_i, a_i at t_ik
+    wx, wy = at[..., 0:1], at[..., 1:2]
+    dist, cx, cy = point_to_polyline(wx, wy, lx, ly)  # (B, A, K, M, S)
+    onehot_s = _onehot(torch.argmin(dist, -1), dist.shape[-1], dist)  # first segment wins ties
+    d = (dist * onehot_s).sum(-1)
+    to_lane = torch.stack([(cx * onehot_s).sum(-1), (cy * onehot_s).sum(-1)], -1) - at[..., :2]  # (B, A, K, M, 2)
     rot_i = rot[:, :, None, None, None]  # (B, A, 1, 1, 1, 2, 2)
-    local = rotate_inv(torch.cat([at[..., 1:, :], (lane_pt - way_pt).unsqueeze(-2)], -2), rot_i)  # one rotation
+    motion = at[..., 2:].unflatten(-1, (2, 2))  # v_i, a_i (B, A, K, M, 2, 2)
+    local = rotate_inv(torch.cat([motion, to_lane.unsqueeze(-2)], -2), rot_i)  # one rotation
     theta = soft_direction(local[..., 2, :], DIRECTION_SCALE)
     feat = torch.cat([local[..., :2, :].flatten(-2), d.unsqueeze(-1), theta], -1)
-    lanes_local = rotate_inv(sel - origin[:, :, None, None, None], rot_i)
+    lanes_local = to_frame(lx, ly, origin[:, :, None, None, None], rot[:, :, None, None, None])  # (B, A, K, M, P, 2)
     return TrajLaneTopology(idx, feat, d, lanes_local, chosen.attr, chosen.valid)

@@ -18,10 +18,19 @@ NAMES_IN = [t.name for t in io_spec.REFINER_CONTRACT.inputs]
 NAMES_OUT = [t.name for t in io_spec.REFINER_CONTRACT.outputs]
 
 
-@pytest.fixture(scope="module", params=["full", "braid"])
+@pytest.fixture(scope="module", params=[("full", "edge_keys"), ("braid", "edge_keys"), ("full_static", "edge_bias")])
 def exported(request, tmp_path_factory, real_scenes, inputs_of):
     torch.manual_seed(0)
-    cfg = RefinerConfig(topology=request.param, context=True, heads=8, layers_per_iter=2, shared_iterations=False)
+    topology, tt_attention = request.param
+    cfg = RefinerConfig(
+        topology=topology,
+        context=True,
+        heads=8,
+        layers_per_iter=2,
+        shared_iterations=False,
+        tt_attention=tt_attention,
+        lane_topk=4 if tt_attention == "edge_bias" else 8,
+    )
     wrapper = ExportWrapper(SRefiner(cfg)).eval()
     x = inputs_of(real_scenes[:2])
     path = tmp_path_factory.mktemp("onnx") / "refiner.onnx"

@@ -42,9 +42,12 @@ def test_output_shape_and_first_iteration_is_a_refinement(real_inputs):
     assert (out[0] - x["modes"]).abs().amax() > 0  # the refiner actually moves the modes
 
 
-@pytest.mark.parametrize(("topology", "context"), [*((t, False) for t in TOPOLOGIES), ("full", True)])
-def test_padded_agents_and_lanes_do_not_change_real_outputs(real_inputs, topology, context):
-    model = _model(topology, context=context)
+@pytest.mark.parametrize(
+    ("topology", "context", "tt_attention"),
+    [*((t, False, "edge_keys") for t in TOPOLOGIES), ("full", True, "edge_keys"), ("full_static", True, "edge_bias")],
+)
+def test_padded_agents_and_lanes_do_not_change_real_outputs(real_inputs, topology, context, tt_attention):
+    model = _model(topology, context=context, tt_attention=tt_attention)
     x = real_inputs
     with torch.no_grad():
         ref = model(*model_args(x))
@@ -55,9 +58,19 @@ def test_padded_agents_and_lanes_do_not_change_real_outputs(real_inputs, topolog
     assert torch.isfinite(got).all()
 
 
-@pytest.mark.parametrize(("topology", "context"), [("full", False), ("braid", False), ("full", True)])
-def test_rotating_and_translating_the_scene_rotates_and_translates_the_result(real_inputs, topology, context):
-    model = _model(topology, context=context)
+@pytest.mark.parametrize(
+    ("topology", "context", "tt_attention"),
+    [
+        ("full", False, "edge_keys"),
+        ("braid", False, "edge_keys"),
+        ("full", True, "edge_keys"),
+        ("full", True, "edge_bias"),
+    ],
+)
+def test_rotating_and_translating_the_scene_rotates_and_translates_the_result(
+    real_inputs, topology, context, tt_attention
+):
+    model = _model(topology, context=context, tt_attention=tt_attention)
     x = real_inputs
     phi, shift = 1.1, torch.tensor([37.0, -21.0])
     r = rotation(torch.tensor(phi))
@@ -71,10 +84,12 @@ def test_rotating_and_translating_the_scene_rotates_and_translates_the_result(re
     torch.testing.assert_close(got[m], move(ref)[m], atol=1e-4, rtol=0)
 
 
-@pytest.mark.parametrize("topology", TOPOLOGIES)
-def test_each_ablation_runs_forward_and_backward(real_inputs, topology):
+@pytest.mark.parametrize(
+    ("topology", "tt_attention"), [*((t, "edge_keys") for t in TOPOLOGIES), ("braid", "edge_bias")]
+)
+def test_each_ablation_runs_forward_and_backward(real_inputs, topology, tt_attention):
     torch.manual_seed(0)
-    model = SRefiner(RefinerConfig(topology=topology)).train()
+    model = SRefiner(RefinerConfig(topology=topology, tt_attention=tt_attention)).train()
     x = real_inputs
     out = model(*model_args(x))
     loss = refinement_loss(out, x["fut_xy"], x["fut_mask"], x["agent_mask"], x["scored"])

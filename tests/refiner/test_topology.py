@@ -142,9 +142,10 @@ def test_coarse_closest_step_search_finds_the_exact_step_of_a_single_minimum(sea
     ys = torch.linspace(-10.0, 10.0, 10)
     lanes = torch.stack([torch.stack([ys, torch.full_like(ys, y0)], -1) for y0 in (15.3, 29.6, 1.2, 7.0)])
     sel = lanes[None, None, None]  # (1, 1, 1, M=4, P, 2)
-    exact = topo.closest_steps(traj, sel, 1)
+    lx, ly = sel[..., 0], sel[..., 1]
+    exact = topo.closest_steps(traj, lx, ly, 1)
     assert exact[0, 0, 0].tolist() == [14, 29, 0, 6]  # waypoint t is at y = t + 1
-    torch.testing.assert_close(topo.closest_steps(traj, sel, search_stride), exact, rtol=0, atol=0)
+    torch.testing.assert_close(topo.closest_steps(traj, lx, ly, search_stride), exact, rtol=0, atol=0)
 
 
 def test_present_pose_preselection_gives_every_mode_of_an_agent_the_same_lanes():

@@ -1,0 +1,67 @@
+"""Cache of decoded lanes keyed by their bytes: a planning stack resends the same map region every cycle.
+
+A scene's lanes decode to (pieces (L, P, 2) float32, attributes (L, C) float32) by a pure function of the
+serialized `Lane` messages (validation, cutting, resampling: `service.codec`), so equal bytes give equal arrays.
+The key is a 128-bit BLAKE2b digest of the lanes' serialized bytes in request order. Only lanes that decoded
+without error are stored; an entry holds read-only arrays, shared by every scene that hits it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from collections import OrderedDict
+from collections.abc import Sequence
+
+import numpy as np
+
+from service import metrics as m
+from service._proto import refiner_pb2 as pb
+
+Decoded = tuple[np.ndarray, np.ndarray]
+
+
+def lanes_key(lanes: Sequence[pb.Lane]) -> bytes:
+    """Digest of the lanes' wire bytes (order matters: the pieces keep the request's lane order)."""
+    h = hashlib.blake2b(digest_size=16)
+    for ln in lanes:
+        b = ln.SerializeToString()
+        h.update(len(b).to_bytes(4, "little"))  # length-prefixed: no two lane lists share a byte stream
+        h.update(b)
+    return h.digest()
+
+
+class LaneCache:
+    """Thread-safe LRU of decoded lanes; `capacity` entries (0 = off: every lookup misses, nothing is kept)."""
+
+    def __init__(self, capacity: int) -> None:
+        if capacity < 0:
+            raise ValueError(f"lane cache capacity must be >= 0, got {capacity}")
+        self.capacity = capacity
+        self._items: OrderedDict[bytes, Decoded] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def get(self, key: bytes) -> Decoded | None:
+        with self._lock:
+            hit = self._items.get(key)
+            if hit is not None:
+                self._items.move_to_end(key)
+        m.LANE_CACHE.labels("hit" if hit is not None else "miss").inc()
+        return hit
+
+    def put(self, key: bytes, value: Decoded) -> Decoded:
+        """Store read-only views of `value` and return them."""
+        if self.capacity == 0:
+            return value
+        frozen = tuple(np.asarray(a) for a in value)
+        for a in frozen:
+            a.flags.writeable = False
+        with self._lock:
+            self._items[key] = (frozen[0], frozen[1])
+            self._items.move_to_end(key)
+            while len(self._items) > self.capacity:
+                self._items.popitem(last=False)
+        return frozen[0], frozen[1]
