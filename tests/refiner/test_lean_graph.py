@@ -1,8 +1,9 @@
 """The lean refiner graph (issue 14): same outputs as the graph before the rewrite, no `If` nodes, fewer kernels.
 
-`artifacts/bench/refiner_before_lean.onnx` is the shipped refiner as exported before the rewrite (kept for these
-checks and for `srefiner bench --previous`); `artifacts/refiner.onnx` is the same checkpoint exported with the
-topology computed once (`--refiner-override topology=full_static`, its sidecar says so).
+`artifacts/bench/refiner_before_lean.onnx` is the refiner shipped when issue 14 was filed, as exported before the
+rewrite, and `artifacts/bench/refiner_before_lean.pt` its checkpoint (kept for these checks and for `srefiner bench
+--previous`): today's code must still reproduce that graph from that checkpoint. `artifacts/refiner.onnx` is the
+shipped (lean) refiner; its sidecar records any inference-time overrides of its training configuration.
 """
 
 from __future__ import annotations
@@ -24,7 +25,9 @@ from tools.bench import session
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
 BEFORE = ARTIFACTS / "bench" / "refiner_before_lean.onnx"
+BEFORE_CKPT = ARTIFACTS / "bench" / "refiner_before_lean.pt"
 SHIPPED = ARTIFACTS / "refiner.onnx"
+SHIPPED_CKPT = ARTIFACTS / "refiner.pt"
 
 
 @pytest.fixture(scope="module")
@@ -38,25 +41,25 @@ def padded_batch(real_scenes) -> dict[str, np.ndarray]:
     return {k: np.ascontiguousarray(arrays[k]) for k in INPUTS}
 
 
-def _torch(overrides: dict | None, feeds: dict[str, np.ndarray]) -> np.ndarray:
-    module, _ = build_from_checkpoint(ARTIFACTS / "refiner.pt", overrides)
+def _torch(ckpt: Path, overrides: dict | None, feeds: dict[str, np.ndarray]) -> np.ndarray:
+    module, _ = build_from_checkpoint(ckpt, overrides)
     with torch.no_grad():
         return module(*(torch.from_numpy(feeds[k]) for k in INPUTS)).numpy()
 
 
 def test_torch_refiner_matches_the_graph_before_the_rewrite(padded_batch):
     got = session(BEFORE).run(None, padded_batch)[0]
-    ref = _torch(None, padded_batch)  # the checkpoint's own (per-iteration) topology
+    ref = _torch(BEFORE_CKPT, None, padded_batch)  # the checkpoint's own (per-iteration) topology
     m = padded_batch["agent_mask"]
     assert np.abs(got[m] - ref[m]).max() <= 1e-4
 
 
 def test_shipped_graph_matches_torch_with_its_recorded_overrides(padded_batch):
     side = json.loads(SHIPPED.with_suffix(".json").read_text())
-    overrides = side["metadata"].get("inference_overrides")
-    assert overrides == {"topology": "full_static"}
+    assert side["metadata"]["checkpoint"] == SHIPPED_CKPT.name
+    assert side["metadata"]["refiner_config"]["topology"] == "full_static"  # computed once from Y0
     got = session(SHIPPED).run(None, padded_batch)[0]
-    ref = _torch(overrides, padded_batch)
+    ref = _torch(SHIPPED_CKPT, side["metadata"].get("inference_overrides"), padded_batch)
     m = padded_batch["agent_mask"]
     assert np.abs(got[m] - ref[m]).max() <= 1e-4
 
