@@ -96,9 +96,12 @@ class EdgeBiasSelfAttention(_Block):
 
     def pair_terms(self, pair: Tensor) -> tuple[Tensor, Tensor]:
         """pair (..., N, N, D) or broadcastable -> (bias (..., H, N, N), value offsets (..., N, N, D))."""
-        p = self.pair(pair)
-        d, n = p.shape[-1] - self.heads, p.dim()
-        return p[..., d:].permute(*range(n - 3), n - 1, n - 3, n - 2), p[..., :d]
+        w, b, d = self.pair.weight, self.pair.bias, self.pair.weight.shape[0] - self.heads
+        # two products with row blocks of the one weight (constants of the exported graph), not one product
+        # sliced: slicing the (..., N, N, D + H) result would copy it
+        bias = nn.functional.linear(pair, w[d:], b[d:])
+        n = bias.dim()
+        return bias.permute(*range(n - 3), n - 1, n - 3, n - 2), nn.functional.linear(pair, w[:d], b[:d])
 
     def forward(self, x: Tensor, bias: Tensor, values: Tensor, mask: Tensor) -> Tensor:
         """x (..., N, D); bias (..., H, N, N) and values (..., N, N, D) from `pair_terms`; mask (..., N, N) bool
