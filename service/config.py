@@ -44,7 +44,8 @@ class ServiceConfig:
     max_concurrent_streams: RPCs in flight per HTTP/2 connection.
     lane_cache: decoded lanes of this many distinct lane lists are kept (LRU, keyed by the lanes' bytes:
         `service.lane_cache`), so a client resending the same map region skips their validation and
-        resampling; 0 = off.
+        resampling; 0 = off. An entry holds at most MAX_LANES pieces x (2 LANE_POINTS + LANE_ATTR_DIM) float32
+        (106 KB), so the default 256 entries stay under 28 MB.
     max_connection_age_s / max_connection_age_grace_s: connections are closed (GOAWAY) after this age, with
         this grace for their RPCs, so clients re-resolve and spread over replicas; 0 = no limit.
     """
