@@ -20,6 +20,7 @@ class _Block(nn.Module):
     of the exported graph, not part of the state dict)."""
 
     def __init__(self, dim: int, heads: int, dropout: float, ffn_mult: int, pair: bool = False) -> None:
+        super().__init__()
         if dim % heads:
             raise ValueError(f"dim {dim} is not divisible by heads {heads}")
         self.heads = heads
@@ -56,10 +57,9 @@ class NeighbourAttention(_Block):
     """
 
     def __init__(self, dim: int, heads: int, dropout: float = 0.0, ffn_mult: int = 4) -> None:
-        nn.Module.__init__(self)
+        super().__init__(dim, heads, dropout, ffn_mult)
         self.norm_q = nn.LayerNorm(dim)
         self.norm_kv = nn.LayerNorm(dim)
-        _Block.__init__(self, dim, heads, dropout, ffn_mult)
 
     def forward(self, x: Tensor, kv: Tensor, mask: Tensor) -> Tensor:
         """x (..., D) queries; kv (..., M, D) per-query keys/values; mask (..., M) bool -> (..., D).
@@ -90,9 +90,8 @@ class EdgeBiasSelfAttention(_Block):
     """
 
     def __init__(self, dim: int, heads: int, dropout: float = 0.0, ffn_mult: int = 4) -> None:
-        nn.Module.__init__(self)
+        super().__init__(dim, heads, dropout, ffn_mult, pair=True)
         self.norm = nn.LayerNorm(dim)
-        _Block.__init__(self, dim, heads, dropout, ffn_mult, pair=True)
 
     def pair_terms(self, pair: Tensor) -> tuple[Tensor, Tensor]:
         """pair (..., N, N, D) or broadcastable -> (bias (..., H, N, N), value offsets (..., N, N, D))."""
