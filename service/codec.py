@@ -242,7 +242,7 @@ def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _cached_lanes(scene: pb.Scene, path: str, cache: LaneCache | None) -> tuple[np.ndarray, np.ndarray]:
-    if cache is None or cache.capacity == 0 or not scene.lanes:
+    if cache is None or not scene.lanes:
         return _lanes(scene, path)
     key = lanes_key(scene.lanes)
     hit = cache.get(key)

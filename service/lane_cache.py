@@ -53,15 +53,14 @@ class LaneCache:
         return hit
 
     def put(self, key: bytes, value: Decoded) -> Decoded:
-        """Store read-only views of `value` and return them."""
+        """Store `value` (its arrays made read-only, as every later hit shares them) and return it."""
+        for a in value:
+            a.flags.writeable = False
         if self.capacity == 0:
             return value
-        frozen = tuple(np.asarray(a) for a in value)
-        for a in frozen:
-            a.flags.writeable = False
         with self._lock:
-            self._items[key] = (frozen[0], frozen[1])
+            self._items[key] = value
             self._items.move_to_end(key)
             while len(self._items) > self.capacity:
                 self._items.popitem(last=False)
-        return frozen[0], frozen[1]
+        return value

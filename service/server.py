@@ -61,7 +61,7 @@ class RefinerServer:
             max_message_bytes=cfg.max_message_bytes,
             decoder=self.decoder,
             client_allow=cfg.client_allow,
-            lane_cache=LaneCache(cfg.lane_cache),
+            lane_cache=LaneCache(cfg.lane_cache) if cfg.lane_cache else None,
         )
         self.health = health.aio.HealthServicer()
         self.port = 0

@@ -48,6 +48,15 @@ def rotate_inv(vec: Tensor, rot: Tensor) -> Tensor:
     return _rotated(vec, rot, (1.0, -1.0))
 
 
+def to_frame(x: Tensor, y: Tensor, origin: Tensor, rot: Tensor) -> Tensor:
+    """Scene-frame coordinates x, y (...) -> (..., 2) in the frame at origin (..., 2) with rotation rot
+    (..., 2, 2), both broadcastable to x: the floating-point operations of `rotate_inv(p - origin, rot)` on
+    separate components (a broadcast over a trailing axis of 2 is slow in onnxruntime)."""
+    rx, ry = x - origin[..., 0], y - origin[..., 1]
+    c, s = rot[..., 0, 0], rot[..., 1, 0]
+    return torch.stack([rx * c + ry * s, ry * c - rx * s], -1)
+
+
 def safe_norm(vec: Tensor, eps: float = 1e-12) -> Tensor:
     """(..., 2) -> (...,) Euclidean norm with a finite gradient at zero."""
     return torch.sqrt(torch.clamp_min((vec * vec).sum(-1), eps))

@@ -12,6 +12,7 @@ from model.harness import TrainSettings
 
 Topology = Literal["none", "braid", "softbraid_tt", "full_static", "full"]
 TTAttention = Literal["edge_keys", "edge_bias"]
+TT_ATTENTIONS: tuple[TTAttention, ...] = ("edge_keys", "edge_bias")
 TOPOLOGIES: tuple[Topology, ...] = ("none", "braid", "softbraid_tt", "full_static", "full")
 
 
@@ -76,8 +77,8 @@ class RefinerConfig:
             raise ValueError(f"RefinerConfig cannot change the tensor contract (model/io_spec.py): {off}")
         if self.topology not in TOPOLOGIES:
             raise ValueError(f"topology must be one of {TOPOLOGIES}, got {self.topology!r}")
-        if self.tt_attention not in ("edge_keys", "edge_bias"):
-            raise ValueError(f"tt_attention must be edge_keys or edge_bias, got {self.tt_attention!r}")
+        if self.tt_attention not in TT_ATTENTIONS:
+            raise ValueError(f"tt_attention must be one of {TT_ATTENTIONS}, got {self.tt_attention!r}")
         if self.layers_per_iter < 1:
             raise ValueError(f"layers_per_iter must be >= 1, got {self.layers_per_iter}")
 

@@ -13,7 +13,7 @@ from torch import Tensor, nn
 
 from model.nn.attention import NeighbourAttention
 from model.nn.embedding import MLP
-from model.nn.geometry import rotation, safe_norm
+from model.nn.geometry import rotation, safe_norm, to_frame
 from model.nn.history import HistoryEncoder
 from model.refiner import topology as topo
 
@@ -66,7 +66,7 @@ class SceneContext(nn.Module):
         x = self.agents(x, x.unsqueeze(1) + edge, near)  # keys: h_j + phi(pose of j in frame i)
         idx = topo.preselect_lanes(origin[:, :, None, None], lanes.points, lanes.mask, self.lane_topk, 1)
         sel = topo.select_lanes(lanes, idx)  # (B, A, 1, M, ...)
-        local = topo.to_frame(sel.x[:, :, 0], sel.y[:, :, 0], origin[:, :, None, None], rot[:, :, None, None])
+        local = to_frame(sel.x[:, :, 0], sel.y[:, :, 0], origin[:, :, None, None], rot[:, :, None, None])
         lane_dist = safe_norm(local).amin(-1)  # (B, A, M) nearest lane point, metres
         valid = sel.valid[:, :, 0] & (lane_dist <= self.lane_radius)
         kv = self.lane_enc(torch.cat([local.flatten(-2), sel.attr[:, :, 0]], -1))

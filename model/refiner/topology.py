@@ -16,7 +16,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from model.nn.geometry import rotate_inv, soft_direction, velocity_acceleration
+from model.nn.geometry import rotate_inv, soft_direction, to_frame, velocity_acceleration
 from model.nn.select import smallest_k
 
 TT_FEATURES: int = 11  # v_i, v_j, a_i, a_j (2 each), d_ij, (cos, sin) theta_ij
@@ -197,15 +197,6 @@ def select_lanes(lanes: Lanes, idx: Tensor) -> LaneSelection:
     g = gather_lanes(lanes.packed, idx)
     n = lanes.points.shape[-2]
     return LaneSelection(g[..., :n], g[..., n : 2 * n], g[..., 2 * n : -1], g[..., -1] > 0.5)
-
-
-def to_frame(x: Tensor, y: Tensor, origin: Tensor, rot: Tensor) -> Tensor:
-    """Scene-frame coordinates x, y (...) -> (..., 2) in the frame at origin (..., 2) with rotation rot
-    (..., 2, 2), both broadcastable to x: the floating-point operations of `rotate_inv(p - origin, rot)` on
-    separate components (a broadcast over a trailing axis of 2 is slow in onnxruntime)."""
-    rx, ry = x - origin[..., 0], y - origin[..., 1]
-    c, s = rot[..., 0, 0], rot[..., 1, 0]
-    return torch.stack([rx * c + ry * s, ry * c - rx * s], -1)
 
 
 def point_to_polyline(px: Tensor, py: Tensor, lx: Tensor, ly: Tensor) -> tuple[Tensor, Tensor, Tensor]:
