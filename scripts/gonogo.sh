@@ -13,22 +13,33 @@
 #      on in-sample modes (compare with b)
 #   g: (b) with the loss on the scored agents only (regress=scored; the metric scores only those)
 #   h: (b) with more capacity: width 128 and 2 T-T/T-L layers per iteration (issue 13, step 3)
+# Rows a-h use the network of their time (topology updated every iteration, 8 lanes per trajectory, the paper's
+# T-T keys, 3 iterations), pinned below because model/configs/refiner.json has since changed. Later rows use the
+# shipped network of model/configs/refiner.json as it is (0.3.0: topology computed once, 4 lanes, edge-bias T-T
+# attention, 2 iterations):
+#   b2: (b) on the shipped network (the reference of the rows below)
+#   i: (b2) with Huber beta 0.1 instead of 0.5 (close to L1)
+#   j: (b2) with the official code's loss, Laplace NLL with a learned per-step scale (loss=laplace)
 # (The shipped recipe, model/configs/refiner.json, trains on all training scenes and mixes the two inputs.)
-# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h [CPU]   (each run is resumable: the same command continues it)
+# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j [CPU]   (each run is resumable: the same command continues it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-row=${1:?row a|b|c|d|e|f|g|h}
+row=${1:?row a|b|c|d|e|f|g|h|b2|i|j}
 cpu=${2:-0}
-old=(--set context=false --set heads=4 --set shared_iterations=true)
+then=(--set topology=full --set lane_topk=8 --set tt_attention=edge_keys --set iters=3)
+old=("${then[@]}" --set context=false --set heads=4 --set shared_iterations=true)
 case $row in
   a) name=a_today_insample;   pred=.cache/predictions/baseline; net=("${old[@]}") ;;
-  b) name=b_context_insample; pred=.cache/predictions/baseline; net=() ;;
+  b) name=b_context_insample; pred=.cache/predictions/baseline; net=("${then[@]}") ;;
   c) name=c_today_oof;        pred=.cache/predictions/oof;      net=("${old[@]}") ;;
-  d) name=d_context_oof;      pred=.cache/predictions/oof;      net=() ;;
-  e) name=e_embed_insample;   pred=.cache/predictions/baseline_emb; net=(--set mode_embed_dim=128) ;;
-  f) name=f_modeattn_insample; pred=.cache/predictions/baseline; net=(--set mode_attention=true) ;;
-  g) name=g_scored_insample;  pred=.cache/predictions/baseline; net=(--set regress=scored) ;;
-  h) name=h_wide_insample;    pred=.cache/predictions/baseline; net=(--set dim=128 --set layers_per_iter=2) ;;
+  d) name=d_context_oof;      pred=.cache/predictions/oof;      net=("${then[@]}") ;;
+  e) name=e_embed_insample;   pred=.cache/predictions/baseline_emb; net=("${then[@]}" --set mode_embed_dim=128) ;;
+  f) name=f_modeattn_insample; pred=.cache/predictions/baseline; net=("${then[@]}" --set mode_attention=true) ;;
+  g) name=g_scored_insample;  pred=.cache/predictions/baseline; net=("${then[@]}" --set regress=scored) ;;
+  h) name=h_wide_insample;    pred=.cache/predictions/baseline; net=("${then[@]}" --set dim=128 --set layers_per_iter=2) ;;
+  b2) name=b2_shipped_net_insample; pred=.cache/predictions/baseline; net=() ;;
+  i) name=i_huber0.1_insample; pred=.cache/predictions/baseline; net=(--set huber_beta=0.1) ;;
+  j) name=j_laplace_insample;  pred=.cache/predictions/baseline; net=(--set loss=laplace --set loss_scale=true) ;;
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \

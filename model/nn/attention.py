@@ -6,11 +6,23 @@ import torch
 from torch import Tensor, nn
 
 NEG_INF: float = -1e9
+# logits more than this below their row's maximum are raised to it before the softmax: exp(-50) ~ 2e-22 is a
+# normal float, whereas exp(-1e9 - max) underflows through the subnormal range, where every floating-point
+# operation is ~5x slower on x86 (onnxruntime's Softmax over a (6, 8, 10, 10) tensor with half of it masked:
+# 58 us against 12 us). Weights change by < 1e-21, far below float32 resolution.
+SOFTMAX_FLOOR: float = 50.0
+
+
+def floored_logits(logits: Tensor, mask: Tensor, dim: int = -1) -> Tensor:
+    """Masked entries set to NEG_INF, then every entry raised to at least its row's maximum - SOFTMAX_FLOOR, so
+    that exp(x - row max) stays a normal float (>= exp(-SOFTMAX_FLOOR))."""
+    filled = logits.masked_fill(~mask, NEG_INF)
+    return torch.maximum(filled, filled.amax(dim, keepdim=True) - SOFTMAX_FLOOR)
 
 
 def masked_softmax(logits: Tensor, mask: Tensor, dim: int = -1) -> Tensor:
     """Softmax over `dim` restricted to `mask`; rows with no True entry give all-zero weights (no NaN)."""
-    weights = torch.softmax(logits.masked_fill(~mask, NEG_INF), dim)
+    weights = torch.softmax(floored_logits(logits, mask, dim), dim)
     return weights * mask.to(weights.dtype)
 
 

@@ -58,6 +58,11 @@ class RefinerConfig:
     # offset between the two modes, agent frame) before the lanes: lets one world borrow another's trajectory
     # of an agent (joint modes are scored as whole worlds). Off = the paper's refiner (modes never interact).
     mode_attention: bool = False
+    # A learned log-scale per future step and coordinate (`SRefiner.log_scale`, (T, 2)) for the Laplace NLL
+    # training loss (TrainConfig.loss = "laplace"); forward never reads it, so exported graphs do not change.
+    # (The official code predicts the scale per sample; here it is one per step, i.e. an L1 loss whose weight
+    # per step 1 / b_t is learned.)
+    loss_scale: bool = False
     modes: int = io_spec.NUM_MODES
     fut_steps: int = io_spec.FUT_STEPS
     lane_points: int = io_spec.LANE_POINTS
@@ -98,6 +103,10 @@ class TrainConfig(TrainSettings):
     cache_dir: str = str(paths.SCENE_CACHE)
     pred_dir: str = str(paths.BASELINE_PREDICTIONS)
     out_dir: str = "runs/refiner"
+    # Regression loss of every iteration's best world: Huber (smooth L1, transition `huber_beta` metres) or the
+    # official code's Laplace NLL log(2b) + |y - mu| / b with the network's learned per-step scale (needs
+    # model.loss_scale).
+    loss: Literal["huber", "laplace"] = "huber"
     huber_beta: float = 1.0
     regress: Literal["all", "scored"] = "all"
     fallback_modes: Literal["none", "physics", "gt_noise"] = "none"  # when a prediction file is missing
@@ -130,6 +139,10 @@ class TrainConfig(TrainSettings):
     init_checkpoint: str = ""
 
     def __post_init__(self) -> None:
+        if self.loss not in ("huber", "laplace"):
+            raise ValueError(f"loss must be 'huber' or 'laplace', got {self.loss!r}")
+        if (self.loss == "laplace") != self.model.loss_scale:
+            raise ValueError("loss=laplace and the network's loss_scale=true go together (the scale it learns)")
         if not 0.0 <= self.mix_prob <= 1.0 or (self.mix_prob > 0 and not self.mix_pred_dir):
             raise ValueError(f"mix_prob {self.mix_prob} needs 0 <= mix_prob <= 1 and a mix_pred_dir")
         if not 0.0 <= self.physics_prob <= 1.0:

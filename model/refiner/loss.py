@@ -1,4 +1,5 @@
-"""Joint winner-takes-all Huber loss over every refinement iteration (paper Sec. 3.5)."""
+"""Joint winner-takes-all regression loss over every refinement iteration (paper Sec. 3.5: Huber; the official
+code: Laplace NLL)."""
 
 from __future__ import annotations
 
@@ -27,6 +28,16 @@ def joint_best_world(pred: Tensor, gt: Tensor, fut_mask: Tensor, scored: Tensor,
     return joint.argmin(-1)
 
 
+SCALE_MIN = 1e-6  # Laplace scale floor (metres), as the official code's clamp
+
+
+def laplace_nll(pred: Tensor, gt: Tensor, log_scale: Tensor) -> Tensor:
+    """Element-wise log(2b) + |pred - gt| / b with b = max(exp(log_scale), SCALE_MIN); log_scale broadcasts
+    (e.g. (T, 2) against (B, A, T, 2))."""
+    b = log_scale.exp().clamp_min(SCALE_MIN)
+    return torch.log(2.0 * b) + (pred - gt).abs() / b
+
+
 def refinement_loss(
     outputs: Tensor,
     gt: Tensor,
@@ -36,6 +47,7 @@ def refinement_loss(
     beta: float = 1.0,
     regress_scored_only: bool = False,
     final_weight: float = 0.0,
+    log_scale: Tensor | None = None,
 ) -> Tensor:
     """L = 1/I sum_l mean Huber(Y_{l, k_l} - Y_gt), k_l the best joint world of iteration l.
 
@@ -47,6 +59,7 @@ def refinement_loss(
             default regresses every real agent on its observed future steps.
         final_weight: w >= 0; the winner minimises joint ADE + w x joint FDE and its last step's Huber loss is
             added w times more (0 = the paper's loss).
+        log_scale: (T, 2) learned log Laplace scale: the Laplace NLL (`laplace_nll`) replaces the Huber loss.
 
     Returns:
         scalar loss (mean over regressed agent-steps and both coordinates, then over iterations).
@@ -59,7 +72,10 @@ def refinement_loss(
         k = joint_best_world(pred.detach(), gt, fut_mask, scored & agent_mask, final_weight)
         idx = k[:, None, None, None, None].expand(-1, pred.shape[1], 1, *pred.shape[3:])
         best = torch.gather(pred, 2, idx).squeeze(2)  # (B, A, T, 2)
-        huber = F.smooth_l1_loss(best, gt, reduction="none", beta=beta)
+        if log_scale is None:
+            huber = F.smooth_l1_loss(best, gt, reduction="none", beta=beta)
+        else:
+            huber = laplace_nll(best, gt, log_scale)
         loss = (huber * step_mask).sum() / denom
         if final_weight:
             last = step_mask[:, :, -1]  # (B, A, 1)

@@ -78,6 +78,8 @@ class SRefiner(nn.Module):
         n_stages = 1 if cfg.shared_iterations else cfg.iters
         self.stages = nn.ModuleList(_Stage(cfg) for _ in range(n_stages))
         self.iter_embed = nn.Parameter(torch.zeros(cfg.iters, d))
+        # log b of the Laplace training loss per future step and coordinate (cfg.loss_scale); unused by forward
+        self.log_scale = nn.Parameter(torch.zeros(t, 2)) if cfg.loss_scale else None
         self.head = MLP((d, 2 * d, t * 2))
         with torch.no_grad():  # start close to the identity refinement: small, smooth first deltas
             self.head[-1].weight.mul_(0.1)

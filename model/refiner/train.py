@@ -95,8 +95,8 @@ def run_net(net: nn.Module, x: dict[str, torch.Tensor]) -> torch.Tensor:
 
 
 def decays(name: str, p: nn.Parameter) -> bool:
-    """Weight decay on weight matrices only (not on biases, norms or the iteration embedding)."""
-    return p.dim() >= 2 and "iter_embed" not in name
+    """Weight decay on weight matrices only (not on biases, norms, the iteration embedding or the loss scale)."""
+    return p.dim() >= 2 and "iter_embed" not in name and "log_scale" not in name
 
 
 class RefinerTask:
@@ -145,6 +145,7 @@ class RefinerTask:
             cfg.huber_beta,
             cfg.regress == "scored",
             cfg.final_weight,
+            self.net.log_scale if cfg.loss == "laplace" else None,
         )
         return loss, len(batch.pose)
 

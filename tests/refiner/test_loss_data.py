@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from model.refiner.data import Predictions, load_predictions, save_predictions
-from model.refiner.loss import joint_best_world, refinement_loss
+from model.refiner.loss import joint_best_world, laplace_nll, refinement_loss
 
 
 def _scene():
@@ -60,6 +60,43 @@ def test_final_weight_selects_by_ade_plus_fde_and_adds_the_last_step_huber():
     huber_end = 0.5 * 0.4**2
     loss = refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, beta=1.0, final_weight=2.0)
     assert loss.item() == pytest.approx(path + huber_end / 8 + 2.0 * huber_end / 2, rel=1e-6)
+
+
+def test_laplace_nll_replaces_the_huber_loss_with_the_learned_per_step_scale():
+    gt, fut_mask, agent_mask, scored = _scene()
+    pred = gt[:, :, None].repeat(1, 1, 2, 1, 1)
+    pred[0, :2, 0, :, 0] += 0.5  # world 0 best: x off by 0.5 m at every step of both regressed agents
+    pred[0, :2, 1] += 3.0
+    log_scale = torch.zeros(4, 2)
+    log_scale[:, 0] = torch.log(torch.tensor([0.25, 0.5, 1.0, 2.0]))  # b per step for x; b = 1 for y
+    b = torch.tensor([0.25, 0.5, 1.0, 2.0])
+    x_terms = torch.log(2 * b) + 0.5 / b
+    y_terms = torch.full((4,), float(np.log(2.0)))  # |error| 0, b 1
+    want = (x_terms.sum() + y_terms.sum()) / 8  # mean over the 4 steps x 2 coordinates (same for both agents)
+    loss = refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, log_scale=log_scale)
+    assert loss.item() == pytest.approx(want.item(), rel=1e-6)
+    assert laplace_nll(torch.zeros(1), torch.ones(1), torch.tensor([-50.0])).item() == pytest.approx(
+        np.log(2e-6) + 1e6, rel=1e-6
+    )  # the scale floor (1e-6 m) bounds the loss
+    log_scale.requires_grad_(True)
+    refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, log_scale=log_scale).backward()
+    # d/dlog b of log(2b) + e/b = 1 - e/b: the scale moves towards the error (0.5 m on x, 0 on y)
+    want_grad = torch.stack([1 - 0.5 / b, torch.ones(4)], -1) / 8
+    assert torch.allclose(log_scale.grad, want_grad, atol=1e-6)
+
+
+def test_laplace_loss_needs_the_networks_scale_which_gets_no_weight_decay():
+    from model.refiner.config import RefinerConfig, TrainConfig
+    from model.refiner.network import SRefiner
+    from model.refiner.train import decays
+
+    with pytest.raises(ValueError, match="loss_scale"):
+        TrainConfig(loss="laplace")
+    with pytest.raises(ValueError, match="loss_scale"):
+        TrainConfig(model=RefinerConfig(loss_scale=True))
+    net = SRefiner(RefinerConfig(loss_scale=True))
+    assert net.log_scale is not None and tuple(net.log_scale.shape) == (30, 2)
+    assert not decays("log_scale", net.log_scale) and SRefiner(RefinerConfig()).log_scale is None
 
 
 def test_hide_history_keeps_the_present_and_hides_whole_agents(real_scenes):
