@@ -20,11 +20,12 @@
 #   b2: (b) on the shipped network (the reference of the rows below)
 #   i: (b2) with Huber beta 0.1 instead of 0.5 (close to L1)
 #   j: (b2) with the official code's loss, Laplace NLL with a learned per-step scale (loss=laplace)
+#   k: (b2) with the Euclidean distance per step as the loss (loss=distance: the metric's own error)
 # (The shipped recipe, model/configs/refiner.json, trains on all training scenes and mixes the two inputs.)
-# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j [CPU]   (each run is resumable: the same command continues it)
+# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j|k [CPU]   (each run is resumable: the same command continues it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-row=${1:?row a|b|c|d|e|f|g|h|b2|i|j}
+row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k}
 cpu=${2:-0}
 then=(--set topology=full --set lane_topk=8 --set tt_attention=edge_keys --set iters=3)
 old=("${then[@]}" --set context=false --set heads=4 --set shared_iterations=true)
@@ -40,6 +41,7 @@ case $row in
   b2) name=b2_shipped_net_insample; pred=.cache/predictions/baseline; net=() ;;
   i) name=i_huber0.1_insample; pred=.cache/predictions/baseline; net=(--set huber_beta=0.1) ;;
   j) name=j_laplace_insample;  pred=.cache/predictions/baseline; net=(--set loss=laplace --set loss_scale=true) ;;
+  k) name=k_distance_insample; pred=.cache/predictions/baseline; net=(--set loss=distance) ;;
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \

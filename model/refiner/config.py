@@ -103,10 +103,10 @@ class TrainConfig(TrainSettings):
     cache_dir: str = str(paths.SCENE_CACHE)
     pred_dir: str = str(paths.BASELINE_PREDICTIONS)
     out_dir: str = "runs/refiner"
-    # Regression loss of every iteration's best world: Huber (smooth L1, transition `huber_beta` metres) or the
+    # Regression loss of every iteration's best world: Huber (smooth L1, transition `huber_beta` metres), the
     # official code's Laplace NLL log(2b) + |y - mu| / b with the network's learned per-step scale (needs
-    # model.loss_scale).
-    loss: Literal["huber", "laplace"] = "huber"
+    # model.loss_scale), or the Euclidean distance per step (the metric's own error).
+    loss: Literal["huber", "laplace", "distance"] = "huber"
     huber_beta: float = 1.0
     regress: Literal["all", "scored"] = "all"
     fallback_modes: Literal["none", "physics", "gt_noise"] = "none"  # when a prediction file is missing
@@ -139,8 +139,8 @@ class TrainConfig(TrainSettings):
     init_checkpoint: str = ""
 
     def __post_init__(self) -> None:
-        if self.loss not in ("huber", "laplace"):
-            raise ValueError(f"loss must be 'huber' or 'laplace', got {self.loss!r}")
+        if self.loss not in ("huber", "laplace", "distance"):
+            raise ValueError(f"loss must be 'huber', 'laplace' or 'distance', got {self.loss!r}")
         if (self.loss == "laplace") != self.model.loss_scale:
             raise ValueError("loss=laplace and the network's loss_scale=true go together (the scale it learns)")
         if not 0.0 <= self.mix_prob <= 1.0 or (self.mix_prob > 0 and not self.mix_pred_dir):

@@ -29,6 +29,7 @@ def joint_best_world(pred: Tensor, gt: Tensor, fut_mask: Tensor, scored: Tensor,
 
 
 SCALE_MIN = 1e-6  # Laplace scale floor (metres), as the official code's clamp
+DIST_EPS = 1e-6  # m^2 under the square root of the distance loss (a finite gradient at zero error)
 
 
 def laplace_nll(pred: Tensor, gt: Tensor, log_scale: Tensor) -> Tensor:
@@ -48,6 +49,7 @@ def refinement_loss(
     regress_scored_only: bool = False,
     final_weight: float = 0.0,
     log_scale: Tensor | None = None,
+    distance: bool = False,
 ) -> Tensor:
     """L = 1/I sum_l mean Huber(Y_{l, k_l} - Y_gt), k_l the best joint world of iteration l.
 
@@ -60,6 +62,8 @@ def refinement_loss(
         final_weight: w >= 0; the winner minimises joint ADE + w x joint FDE and its last step's Huber loss is
             added w times more (0 = the paper's loss).
         log_scale: (T, 2) learned log Laplace scale: the Laplace NLL (`laplace_nll`) replaces the Huber loss.
+        distance: the Euclidean distance per step (what minJointADE / FDE average) replaces the Huber loss, half
+            of it on each coordinate, so the loss is half the winner's mean displacement.
 
     Returns:
         scalar loss (mean over regressed agent-steps and both coordinates, then over iterations).
@@ -72,10 +76,12 @@ def refinement_loss(
         k = joint_best_world(pred.detach(), gt, fut_mask, scored & agent_mask, final_weight)
         idx = k[:, None, None, None, None].expand(-1, pred.shape[1], 1, *pred.shape[3:])
         best = torch.gather(pred, 2, idx).squeeze(2)  # (B, A, T, 2)
-        if log_scale is None:
-            huber = F.smooth_l1_loss(best, gt, reduction="none", beta=beta)
-        else:
+        if log_scale is not None:
             huber = laplace_nll(best, gt, log_scale)
+        elif distance:
+            huber = (0.5 * torch.sqrt(((best - gt) ** 2).sum(-1, keepdim=True) + DIST_EPS)).expand_as(best)
+        else:
+            huber = F.smooth_l1_loss(best, gt, reduction="none", beta=beta)
         loss = (huber * step_mask).sum() / denom
         if final_weight:
             last = step_mask[:, :, -1]  # (B, A, 1)

@@ -281,6 +281,7 @@ TRAINING_RUN_KEYS = (
     "max_train_scenes",
     "epochs",
     "lr",
+    "loss",
     "huber_beta",
     "final_weight",
     "history_dropout",

@@ -146,6 +146,7 @@ class RefinerTask:
             cfg.regress == "scored",
             cfg.final_weight,
             self.net.log_scale if cfg.loss == "laplace" else None,
+            cfg.loss == "distance",
         )
         return loss, len(batch.pose)
 

@@ -85,6 +85,19 @@ def test_laplace_nll_replaces_the_huber_loss_with_the_learned_per_step_scale():
     assert torch.allclose(log_scale.grad, want_grad, atol=1e-6)
 
 
+def test_distance_loss_is_half_the_winners_mean_displacement():
+    gt, fut_mask, agent_mask, scored = _scene()
+    pred = gt[:, :, None].repeat(1, 1, 2, 1, 1)
+    pred[0, :2, 0] += torch.tensor([0.3, 0.4])  # world 0: 0.5 m off at every step (a 3-4-5 triangle)
+    pred[0, :2, 1] += 2.0
+    pred[0, 2] = 1e3  # padded agent: masked out
+    loss = refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, distance=True)
+    assert loss.item() == pytest.approx(0.25, rel=1e-5)
+    pred[0, :2, 0, -1] += torch.tensor([0.3, 0.4])  # the end point now 1 m off: + final_weight x FDE / 2
+    loss = refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, final_weight=1.0, distance=True)
+    assert loss.item() == pytest.approx((3 * 0.5 + 1.0) / 4 / 2 + 1.0 / 2, rel=1e-5)
+
+
 def test_laplace_loss_needs_the_networks_scale_which_gets_no_weight_decay():
     from model.refiner.config import RefinerConfig, TrainConfig
     from model.refiner.network import SRefiner
