@@ -21,11 +21,12 @@
 #   i: (b2) with Huber beta 0.1 instead of 0.5 (close to L1)
 #   j: (b2) with the official code's loss, Laplace NLL with a learned per-step scale (loss=laplace)
 #   k: (b2) with the Euclidean distance per step as the loss (loss=distance: the metric's own error)
+#   l: (j) plus the Huber(0.5) loss at weight 1 (huber_mix=1: the tails that the miss rates count)
 # (The shipped recipe, model/configs/refiner.json, trains on all training scenes and mixes the two inputs.)
-# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j|k [CPU]   (each run is resumable: the same command continues it)
+# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j|k|l [CPU]   (each run is resumable: the same command continues it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k}
+row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k|l}
 cpu=${2:-0}
 then=(--set topology=full --set lane_topk=8 --set tt_attention=edge_keys --set iters=3)
 old=("${then[@]}" --set context=false --set heads=4 --set shared_iterations=true)
@@ -42,6 +43,7 @@ case $row in
   i) name=i_huber0.1_insample; pred=.cache/predictions/baseline; net=(--set huber_beta=0.1) ;;
   j) name=j_laplace_insample;  pred=.cache/predictions/baseline; net=(--set loss=laplace --set loss_scale=true) ;;
   k) name=k_distance_insample; pred=.cache/predictions/baseline; net=(--set loss=distance) ;;
+  l) name=l_laplace_huber_insample; pred=.cache/predictions/baseline; net=(--set loss=laplace --set loss_scale=true --set huber_mix=1.0) ;;
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \

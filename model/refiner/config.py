@@ -107,6 +107,7 @@ class TrainConfig(TrainSettings):
     # official code's Laplace NLL log(2b) + |y - mu| / b with the network's learned per-step scale (needs
     # model.loss_scale), or the Euclidean distance per step (the metric's own error).
     loss: Literal["huber", "laplace", "distance"] = "huber"
+    huber_mix: float = 0.0  # laplace / distance: plus this weight x the Huber(huber_beta) loss
     huber_beta: float = 1.0
     regress: Literal["all", "scored"] = "all"
     fallback_modes: Literal["none", "physics", "gt_noise"] = "none"  # when a prediction file is missing
@@ -141,6 +142,8 @@ class TrainConfig(TrainSettings):
     def __post_init__(self) -> None:
         if self.loss not in ("huber", "laplace", "distance"):
             raise ValueError(f"loss must be 'huber', 'laplace' or 'distance', got {self.loss!r}")
+        if self.huber_mix < 0 or (self.huber_mix > 0 and self.loss == "huber"):
+            raise ValueError(f"huber_mix {self.huber_mix} needs loss laplace or distance and a value >= 0")
         if (self.loss == "laplace") != self.model.loss_scale:
             raise ValueError("loss=laplace and the network's loss_scale=true go together (the scale it learns)")
         if not 0.0 <= self.mix_prob <= 1.0 or (self.mix_prob > 0 and not self.mix_pred_dir):

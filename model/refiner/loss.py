@@ -50,6 +50,7 @@ def refinement_loss(
     final_weight: float = 0.0,
     log_scale: Tensor | None = None,
     distance: bool = False,
+    huber_mix: float = 0.0,
 ) -> Tensor:
     """L = 1/I sum_l mean Huber(Y_{l, k_l} - Y_gt), k_l the best joint world of iteration l.
 
@@ -64,6 +65,8 @@ def refinement_loss(
         log_scale: (T, 2) learned log Laplace scale: the Laplace NLL (`laplace_nll`) replaces the Huber loss.
         distance: the Euclidean distance per step (what minJointADE / FDE average) replaces the Huber loss, half
             of it on each coordinate, so the loss is half the winner's mean displacement.
+        huber_mix: with `log_scale` or `distance`, this weight x the Huber(beta) loss is added to it (the tails that
+            an L1-type loss gives up on, which the miss rates count).
 
     Returns:
         scalar loss (mean over regressed agent-steps and both coordinates, then over iterations).
@@ -76,12 +79,13 @@ def refinement_loss(
         k = joint_best_world(pred.detach(), gt, fut_mask, scored & agent_mask, final_weight)
         idx = k[:, None, None, None, None].expand(-1, pred.shape[1], 1, *pred.shape[3:])
         best = torch.gather(pred, 2, idx).squeeze(2)  # (B, A, T, 2)
-        if log_scale is not None:
-            huber = laplace_nll(best, gt, log_scale)
-        elif distance:
-            huber = (0.5 * torch.sqrt(((best - gt) ** 2).sum(-1, keepdim=True) + DIST_EPS)).expand_as(best)
-        else:
-            huber = F.smooth_l1_loss(best, gt, reduction="none", beta=beta)
+        huber = F.smooth_l1_loss(best, gt, reduction="none", beta=beta)
+        if log_scale is not None or distance:
+            mix = huber_mix * huber if huber_mix else 0.0
+            if log_scale is not None:
+                huber = laplace_nll(best, gt, log_scale) + mix
+            else:
+                huber = (0.5 * torch.sqrt(((best - gt) ** 2).sum(-1, keepdim=True) + DIST_EPS)).expand_as(best) + mix
         loss = (huber * step_mask).sum() / denom
         if final_weight:
             last = step_mask[:, :, -1]  # (B, A, 1)

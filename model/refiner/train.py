@@ -147,6 +147,7 @@ class RefinerTask:
             cfg.final_weight,
             self.net.log_scale if cfg.loss == "laplace" else None,
             cfg.loss == "distance",
+            cfg.huber_mix,
         )
         return loss, len(batch.pose)
 

@@ -98,6 +98,28 @@ def test_distance_loss_is_half_the_winners_mean_displacement():
     assert loss.item() == pytest.approx((3 * 0.5 + 1.0) / 4 / 2 + 1.0 / 2, rel=1e-5)
 
 
+def test_huber_mix_adds_the_huber_loss_to_an_l1_type_loss():
+    gt, fut_mask, agent_mask, scored = _scene()
+    pred = gt[:, :, None].repeat(1, 1, 2, 1, 1)
+    pred[0, :2, 0] += torch.tensor([0.3, 0.4])
+    pred[0, :2, 1] += 2.0
+    args = (pred[None], gt, fut_mask, agent_mask, scored)
+    huber = refinement_loss(*args, beta=0.5)
+    dist = refinement_loss(*args, distance=True)
+    assert refinement_loss(*args, beta=0.5, distance=True, huber_mix=0.5).item() == pytest.approx(
+        dist.item() + 0.5 * huber.item(), rel=1e-6
+    )
+    log_scale = torch.zeros(4, 2)
+    lap = refinement_loss(*args, log_scale=log_scale)
+    assert refinement_loss(*args, beta=0.5, log_scale=log_scale, huber_mix=2.0).item() == pytest.approx(
+        lap.item() + 2.0 * huber.item(), rel=1e-6
+    )
+    from model.refiner.config import TrainConfig
+
+    with pytest.raises(ValueError, match="huber_mix"):
+        TrainConfig(huber_mix=1.0)  # the Huber loss itself: nothing to mix into
+
+
 def test_laplace_loss_needs_the_networks_scale_which_gets_no_weight_decay():
     from model.refiner.config import RefinerConfig, TrainConfig
     from model.refiner.network import SRefiner
