@@ -28,17 +28,17 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k|l}
 cpu=${2:-0}
-then=(--set topology=full --set lane_topk=8 --set tt_attention=edge_keys --set iters=3)
-old=("${then[@]}" --set context=false --set heads=4 --set shared_iterations=true)
+pinned=(--set topology=full --set lane_topk=8 --set tt_attention=edge_keys --set iters=3)
+old=("${pinned[@]}" --set context=false --set heads=4 --set shared_iterations=true)
 case $row in
   a) name=a_today_insample;   pred=.cache/predictions/baseline; net=("${old[@]}") ;;
-  b) name=b_context_insample; pred=.cache/predictions/baseline; net=("${then[@]}") ;;
+  b) name=b_context_insample; pred=.cache/predictions/baseline; net=("${pinned[@]}") ;;
   c) name=c_today_oof;        pred=.cache/predictions/oof;      net=("${old[@]}") ;;
-  d) name=d_context_oof;      pred=.cache/predictions/oof;      net=("${then[@]}") ;;
-  e) name=e_embed_insample;   pred=.cache/predictions/baseline_emb; net=("${then[@]}" --set mode_embed_dim=128) ;;
-  f) name=f_modeattn_insample; pred=.cache/predictions/baseline; net=("${then[@]}" --set mode_attention=true) ;;
-  g) name=g_scored_insample;  pred=.cache/predictions/baseline; net=("${then[@]}" --set regress=scored) ;;
-  h) name=h_wide_insample;    pred=.cache/predictions/baseline; net=("${then[@]}" --set dim=128 --set layers_per_iter=2) ;;
+  d) name=d_context_oof;      pred=.cache/predictions/oof;      net=("${pinned[@]}") ;;
+  e) name=e_embed_insample;   pred=.cache/predictions/baseline_emb; net=("${pinned[@]}" --set mode_embed_dim=128) ;;
+  f) name=f_modeattn_insample; pred=.cache/predictions/baseline; net=("${pinned[@]}" --set mode_attention=true) ;;
+  g) name=g_scored_insample;  pred=.cache/predictions/baseline; net=("${pinned[@]}" --set regress=scored) ;;
+  h) name=h_wide_insample;    pred=.cache/predictions/baseline; net=("${pinned[@]}" --set dim=128 --set layers_per_iter=2) ;;
   b2) name=b2_shipped_net_insample; pred=.cache/predictions/baseline; net=() ;;
   i) name=i_huber0.1_insample; pred=.cache/predictions/baseline; net=(--set huber_beta=0.1) ;;
   j) name=j_laplace_insample;  pred=.cache/predictions/baseline; net=(--set loss=laplace --set loss_scale=true) ;;

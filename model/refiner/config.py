@@ -13,6 +13,8 @@ from model.harness import TrainSettings
 Topology = Literal["none", "braid", "softbraid_tt", "full_static", "full"]
 TTAttention = Literal["edge_keys", "edge_bias"]
 TT_ATTENTIONS: tuple[TTAttention, ...] = ("edge_keys", "edge_bias")
+Loss = Literal["huber", "laplace", "distance"]
+LOSSES: tuple[Loss, ...] = ("huber", "laplace", "distance")
 TOPOLOGIES: tuple[Topology, ...] = ("none", "braid", "softbraid_tt", "full_static", "full")
 
 
@@ -106,7 +108,7 @@ class TrainConfig(TrainSettings):
     # Regression loss of every iteration's best world: Huber (smooth L1, transition `huber_beta` metres), the
     # official code's Laplace NLL log(2b) + |y - mu| / b with the network's learned per-step scale (needs
     # model.loss_scale), or the Euclidean distance per step (the metric's own error).
-    loss: Literal["huber", "laplace", "distance"] = "huber"
+    loss: Loss = "huber"
     huber_mix: float = 0.0  # laplace / distance: plus this weight x the Huber(huber_beta) loss
     huber_beta: float = 1.0
     regress: Literal["all", "scored"] = "all"
@@ -140,8 +142,8 @@ class TrainConfig(TrainSettings):
     init_checkpoint: str = ""
 
     def __post_init__(self) -> None:
-        if self.loss not in ("huber", "laplace", "distance"):
-            raise ValueError(f"loss must be 'huber', 'laplace' or 'distance', got {self.loss!r}")
+        if self.loss not in LOSSES:
+            raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if self.huber_mix < 0 or (self.huber_mix > 0 and self.loss == "huber"):
             raise ValueError(f"huber_mix {self.huber_mix} needs loss laplace or distance and a value >= 0")
         if (self.loss == "laplace") != self.model.loss_scale:

@@ -79,16 +79,24 @@ def refinement_loss(
         k = joint_best_world(pred.detach(), gt, fut_mask, scored & agent_mask, final_weight)
         idx = k[:, None, None, None, None].expand(-1, pred.shape[1], 1, *pred.shape[3:])
         best = torch.gather(pred, 2, idx).squeeze(2)  # (B, A, T, 2)
-        huber = F.smooth_l1_loss(best, gt, reduction="none", beta=beta)
-        if log_scale is not None or distance:
-            mix = huber_mix * huber if huber_mix else 0.0
-            if log_scale is not None:
-                huber = laplace_nll(best, gt, log_scale) + mix
-            else:
-                huber = (0.5 * torch.sqrt(((best - gt) ** 2).sum(-1, keepdim=True) + DIST_EPS)).expand_as(best) + mix
-        loss = (huber * step_mask).sum() / denom
+        err = _elementwise(best, gt, beta, log_scale, distance, huber_mix)
+        loss = (err * step_mask).sum() / denom
         if final_weight:
             last = step_mask[:, :, -1]  # (B, A, 1)
-            loss = loss + final_weight * (huber[:, :, -1] * last).sum() / (2.0 * last.sum()).clamp_min(1.0)
+            loss = loss + final_weight * (err[:, :, -1] * last).sum() / (2.0 * last.sum()).clamp_min(1.0)
         losses.append(loss)
     return torch.stack(losses).mean()
+
+
+def _elementwise(
+    best: Tensor, gt: Tensor, beta: float, log_scale: Tensor | None, distance: bool, huber_mix: float
+) -> Tensor:
+    """(B, A, T, 2) per-coordinate loss of `refinement_loss`: Huber, Laplace NLL or half the step's distance on
+    each coordinate, plus huber_mix x Huber for the latter two."""
+    if log_scale is None and not distance:
+        return F.smooth_l1_loss(best, gt, reduction="none", beta=beta)
+    if log_scale is not None:
+        err = laplace_nll(best, gt, log_scale)
+    else:
+        err = (0.5 * torch.sqrt(((best - gt) ** 2).sum(-1, keepdim=True) + DIST_EPS)).expand_as(best)
+    return err + huber_mix * F.smooth_l1_loss(best, gt, reduction="none", beta=beta) if huber_mix else err
