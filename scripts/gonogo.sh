@@ -22,14 +22,25 @@
 #   j: (b2) with the official code's loss, Laplace NLL with a learned per-step scale (loss=laplace)
 #   k: (b2) with the Euclidean distance per step as the loss (loss=distance: the metric's own error)
 #   l: (j) plus the Huber(0.5) loss at weight 1 (huber_mix=1: the tails that the miss rates count)
+#   m: (k) with the end point weighted 10x (final_weight=10: the winner is chosen by ADE + 10 FDE, close to the
+#      metric's FDE-only choice, and the winner's last step counts 10x more in the loss)
+#   n: (j) at lr 1e-3 instead of 3e-4 (is the 3-epoch budget limited by the step size?)
+#   o: (j) with the training modes perturbed (augment_prob=0.5: speed x N(1, 0.08), heading + N(0, 0.05) rad per
+#      (agent, mode), half the scenes), so that it learns larger corrections than in-sample modes need
+#   p: (j) with attention over each agent's own K modes (mode_attention, as row f did for the Huber loss)
+#   q: (j) without dropout (dropout=0: the training loss still falls at epoch 8 of the shipped run)
+# Every row pins its loss (the shipped configuration's loss changed to laplace in 0.4.0; rows a-i: Huber).
 # (The shipped recipe, model/configs/refiner.json, trains on all training scenes and mixes the two inputs.)
-# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j|k|l [CPU]   (each run is resumable: the same command continues it)
+# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q [CPU]   (each run is resumable: the same command continues it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k|l}
+row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q}
 cpu=${2:-0}
-pinned=(--set topology=full --set lane_topk=8 --set tt_attention=edge_keys --set iters=3)
+huber=(--set loss=huber --set loss_scale=false)
+pinned=(--set topology=full --set lane_topk=8 --set tt_attention=edge_keys --set iters=3 "${huber[@]}")
 old=("${pinned[@]}" --set context=false --set heads=4 --set shared_iterations=true)
+laplace=(--set loss=laplace --set loss_scale=true)
+distance=(--set loss=distance --set loss_scale=false)
 case $row in
   a) name=a_today_insample;   pred=.cache/predictions/baseline; net=("${old[@]}") ;;
   b) name=b_context_insample; pred=.cache/predictions/baseline; net=("${pinned[@]}") ;;
@@ -39,11 +50,16 @@ case $row in
   f) name=f_modeattn_insample; pred=.cache/predictions/baseline; net=("${pinned[@]}" --set mode_attention=true) ;;
   g) name=g_scored_insample;  pred=.cache/predictions/baseline; net=("${pinned[@]}" --set regress=scored) ;;
   h) name=h_wide_insample;    pred=.cache/predictions/baseline; net=("${pinned[@]}" --set dim=128 --set layers_per_iter=2) ;;
-  b2) name=b2_shipped_net_insample; pred=.cache/predictions/baseline; net=() ;;
-  i) name=i_huber0.1_insample; pred=.cache/predictions/baseline; net=(--set huber_beta=0.1) ;;
-  j) name=j_laplace_insample;  pred=.cache/predictions/baseline; net=(--set loss=laplace --set loss_scale=true) ;;
-  k) name=k_distance_insample; pred=.cache/predictions/baseline; net=(--set loss=distance) ;;
-  l) name=l_laplace_huber_insample; pred=.cache/predictions/baseline; net=(--set loss=laplace --set loss_scale=true --set huber_mix=1.0) ;;
+  b2) name=b2_shipped_net_insample; pred=.cache/predictions/baseline; net=("${huber[@]}") ;;
+  i) name=i_huber0.1_insample; pred=.cache/predictions/baseline; net=("${huber[@]}" --set huber_beta=0.1) ;;
+  j) name=j_laplace_insample;  pred=.cache/predictions/baseline; net=("${laplace[@]}") ;;
+  k) name=k_distance_insample; pred=.cache/predictions/baseline; net=("${distance[@]}") ;;
+  m) name=m_distance_fde10_insample; pred=.cache/predictions/baseline; net=("${distance[@]}" --set final_weight=10) ;;
+  n) name=n_laplace_lr1e-3_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set lr=0.001) ;;
+  o) name=o_laplace_augment_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set augment_prob=0.5) ;;
+  p) name=p_laplace_modeattn_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set mode_attention=true) ;;
+  q) name=q_laplace_dropout0_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set dropout=0) ;;
+  l) name=l_laplace_huber_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set huber_mix=1.0) ;;
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \
