@@ -12,6 +12,18 @@ def subset_indices(n: int, cap: int, seed: int) -> np.ndarray:
     return np.sort(np.random.default_rng(seed).permutation(n)[:cap])
 
 
+def batches_by_key(indices: np.ndarray, keys: list[str], size: int) -> list[np.ndarray]:
+    """Consecutive batches of at most `size` indices, a new batch wherever the key changes (indices sorted by
+    key, as the dataset keeps each recording's scenes together)."""
+    out: list[np.ndarray] = []
+    start = 0
+    for i in range(1, len(indices) + 1):
+        if i == len(indices) or keys[i] != keys[start] or i - start == size:
+            out.append(np.asarray(indices[start:i]))
+            start = i
+    return out
+
+
 def batch_indices(agent_counts: np.ndarray, batch_size: int, seed: int) -> list[np.ndarray]:
     """Positions into `agent_counts` per batch: scenes of similar agent counts together (attention cost grows
     with the padded agent count), batches in a seeded random order."""

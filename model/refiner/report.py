@@ -5,7 +5,8 @@ validation scenes with the cached baseline modes (or to another forecaster's mod
 and scored with the same metric code as everything else: minJointADE/FDE, both minJointMR definitions, the
 relative FDE change, and two safety figures before/after refinement over the scored agents: colliding-pair
 rate within one predicted world (oriented boxes) and off-lane waypoint rate (farther than half the lane width
-from every centerline).
+from every centerline). `--per-recording` adds the same rows for each validation recording (batches then never
+span two recordings), to see whether a change holds across recordings and locations.
 """
 
 from __future__ import annotations
@@ -51,6 +52,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="inference-time change of every run's network, e.g. topology=full_static "
         "(model.refiner.network.INFERENCE_OVERRIDES)",
     )
+    p.add_argument(
+        "--per-recording",
+        action="store_true",
+        help="also score every validation recording on its own (report key per_recording)",
+    )
     p.add_argument("--max-val-scenes", type=int, default=0, help="0 = every validation scene")
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--threads", type=int, default=2)
@@ -92,7 +98,7 @@ def main(args: argparse.Namespace) -> int:
     import torch
     from tqdm import tqdm
 
-    from model.batching import subset_indices
+    from model.batching import batches_by_key, subset_indices
     from model.data.dataset import SceneDataset
     from model.data.scene import collate, hide_history
     from model.data.split import val_recordings
@@ -108,15 +114,19 @@ def main(args: argparse.Namespace) -> int:
     overrides = parse_settings(args.override, "--override")
     models = {str(r): build_from_checkpoint(Path(r) / f"{args.checkpoint}.pt", overrides)[0] for r in args.runs}
     scenes = subset_indices(len(ds), args.max_val_scenes, 0)
+    keys = [ds.scene_id(int(j))[0] if args.per_recording else "" for j in scenes]
     inputs, refined = Scores(), {k: Scores() for k in models}
-    for i in tqdm(range(0, len(scenes), args.batch_size), desc="refiner-report", unit="batch"):
-        idx = scenes[i : i + args.batch_size]
+    per_rec: dict[str, dict[str, Scores]] = {}
+    for idx in tqdm(batches_by_key(scenes, keys, args.batch_size), desc="refiner-report", unit="batch"):
         batch = collate([ds[int(j)] for j in idx])
+        rec = per_rec.setdefault(ds.scene_id(int(idx[0]))[0], {"input": Scores()} | {k: Scores() for k in models})
         if preds is not None:
             modes = preds.batch([ds.scene_id(int(j)) for j in idx], batch.pose.shape[1])
         else:
             modes = physics_modes(batch)
         inputs.update(modes, batch)
+        if args.per_recording:
+            rec["input"].update(modes, batch)
         seen = hide_history(batch, batch.agent_mask) if args.no_history else batch
         feeds = {**{k: torch.from_numpy(v) for k, v in seen.as_dict().items()}, "modes": torch.from_numpy(modes)}
         ids = [ds.scene_id(int(j)) for j in idx]
@@ -128,13 +138,11 @@ def main(args: argparse.Namespace) -> int:
                         raise SystemExit(f"{name} reads the baseline's mode embeddings: use --forecaster baseline")
                     extra["mode_embed"] = torch.from_numpy(preds.embeds(ids, batch.pose.shape[1]))
                 net_in = io_spec.REFINER_CONTRACT.feeds(feeds).values()
-                refined[name].update(model(*net_in, **extra).numpy(), batch)
-    base = inputs.result()
-    rows = {"input": base}
-    for name, s in refined.items():
-        r = s.result()
-        r["fde_change"] = r["minJointFDE"] / base["minJointFDE"] - 1.0
-        rows[name] = r
+                out = model(*net_in, **extra).numpy()
+                refined[name].update(out, batch)
+                if args.per_recording:
+                    rec[name].update(out, batch)
+    rows = score_rows(inputs, refined)
     report = {
         "forecaster": args.forecaster,
         "refiner_history": "none" if args.no_history else "full",
@@ -144,11 +152,41 @@ def main(args: argparse.Namespace) -> int:
         "seconds": round(time.time() - start, 1),
         "rows": rows,
     }
+    if args.per_recording:
+        report["per_recording"] = {r: score_rows(s.pop("input"), s) for r, s in per_rec.items()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
-    args.out.with_suffix(".md").write_text(markdown_table(rows))
-    print(markdown_table(rows))
+    table = markdown_table(rows)
+    if args.per_recording:
+        table += "\n" + recording_table(report["per_recording"])
+    args.out.with_suffix(".md").write_text(table)
+    print(table)
     return 0
+
+
+def score_rows(inputs: Scores, refined: dict[str, Scores]) -> dict[str, dict[str, float]]:
+    """{"input": metrics, run: metrics + fde_change relative to the input}."""
+    base = inputs.result()
+    rows = {"input": base}
+    for name, s in refined.items():
+        r = s.result()
+        r["fde_change"] = r["minJointFDE"] / base["minJointFDE"] - 1.0
+        rows[name] = r
+    return rows
+
+
+def recording_table(per_rec: dict[str, dict[str, dict[str, float]]]) -> str:
+    """One line per recording: scenes, the input's minJointFDE and each run's FDE change."""
+    runs = [k for k in next(iter(per_rec.values())) if k != "input"]
+    head = "| recording | scenes | input minJointFDE | " + " | ".join(Path(r).name for r in runs) + " |\n"
+    head += "|---" * (3 + len(runs)) + "|\n"
+    lines = [
+        f"| {rec} | {int(rows['input']['scenes'])} | {rows['input']['minJointFDE']:.3f} | "
+        + " | ".join(f"{100 * rows[r]['fde_change']:+.2f} %" for r in runs)
+        + " |"
+        for rec, rows in per_rec.items()
+    ]
+    return head + "\n".join(lines) + "\n"
 
 
 def markdown_table(rows: dict[str, dict[str, float]]) -> str:

@@ -44,10 +44,14 @@ def test_report_scores_input_and_refined_modes(data_root, tmp_path):
             "1",
             "--out",
             str(out),
+            "--per-recording",
         ]
     )
     assert args.func(args) == 0
-    rows = json.loads(out.read_text())["rows"]
+    report_json = json.loads(out.read_text())
+    rows = report_json["rows"]
+    assert report_json["per_recording"] == {VAL_NAME: rows}  # one recording: its rows are the whole report's
+    assert VAL_NAME in out.with_suffix(".md").read_text()
     assert rows["input"]["scenes"] == 27 and rows[str(tmp_path / "run")]["scenes"] == 27
     assert rows[str(tmp_path / "run")]["minJointFDE"] > 0 and "fde_change" in rows[str(tmp_path / "run")]
     assert out.with_suffix(".md").is_file()
