@@ -1,4 +1,4 @@
-"""Training batch plans shared by both trainers: seeded subsets and agent-count buckets."""
+"""Batch plans: seeded subsets, agent-count buckets (both trainers), consecutive chunks (validation, reports)."""
 
 from __future__ import annotations
 
@@ -12,14 +12,25 @@ def subset_indices(n: int, cap: int, seed: int) -> np.ndarray:
     return np.sort(np.random.default_rng(seed).permutation(n)[:cap])
 
 
+def chunks(indices: np.ndarray, size: int) -> list[np.ndarray]:
+    """Consecutive batches of at most `size` indices, in order."""
+    if size < 1:
+        raise ValueError(f"batch size must be at least 1, got {size}")
+    return [np.asarray(indices[i : i + size]) for i in range(0, len(indices), size)]
+
+
 def batches_by_key(indices: np.ndarray, keys: list[str], size: int) -> list[np.ndarray]:
-    """Consecutive batches of at most `size` indices, a new batch wherever the key changes (indices sorted by
-    key, as the dataset keeps each recording's scenes together)."""
+    """`chunks` of each run of equal consecutive keys, so that no batch spans two keys (indices sorted by key,
+    as the dataset keeps each recording's scenes together); one key for all = `chunks`."""
+    if len(keys) != len(indices):
+        raise ValueError(f"{len(keys)} keys for {len(indices)} indices")
+    if size < 1:
+        raise ValueError(f"batch size must be at least 1, got {size}")
     out: list[np.ndarray] = []
     start = 0
     for i in range(1, len(indices) + 1):
-        if i == len(indices) or keys[i] != keys[start] or i - start == size:
-            out.append(np.asarray(indices[start:i]))
+        if i == len(indices) or keys[i] != keys[start]:
+            out += chunks(indices[start:i], size)
             start = i
     return out
 

@@ -54,12 +54,12 @@ case $row in
   i) name=i_huber0.1_insample; pred=.cache/predictions/baseline; net=("${huber[@]}" --set huber_beta=0.1) ;;
   j) name=j_laplace_insample;  pred=.cache/predictions/baseline; net=("${laplace[@]}") ;;
   k) name=k_distance_insample; pred=.cache/predictions/baseline; net=("${distance[@]}") ;;
+  l) name=l_laplace_huber_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set huber_mix=1.0) ;;
   m) name=m_distance_fde10_insample; pred=.cache/predictions/baseline; net=("${distance[@]}" --set final_weight=10) ;;
   n) name=n_laplace_lr1e-3_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set lr=0.001) ;;
   o) name=o_laplace_augment_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set augment_prob=0.5) ;;
   p) name=p_laplace_modeattn_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set mode_attention=true) ;;
   q) name=q_laplace_dropout0_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set dropout=0) ;;
-  l) name=l_laplace_huber_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set huber_mix=1.0) ;;
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \

@@ -55,7 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--per-recording",
         action="store_true",
-        help="also score every validation recording on its own (report key per_recording)",
+        help="also score every validation recording on its own (report key per_recording); batches then never "
+        "span two recordings, so the overall rows can differ from a run without it by float rounding of padding",
     )
     p.add_argument("--max-val-scenes", type=int, default=0, help="0 = every validation scene")
     p.add_argument("--batch-size", type=int, default=32)
@@ -119,7 +120,9 @@ def main(args: argparse.Namespace) -> int:
     per_rec: dict[str, dict[str, Scores]] = {}
     for idx in tqdm(batches_by_key(scenes, keys, args.batch_size), desc="refiner-report", unit="batch"):
         batch = collate([ds[int(j)] for j in idx])
-        rec = per_rec.setdefault(ds.scene_id(int(idx[0]))[0], {"input": Scores()} | {k: Scores() for k in models})
+        rec: dict[str, Scores] = {}
+        if args.per_recording:
+            rec = per_rec.setdefault(ds.scene_id(int(idx[0]))[0], new_scores(models))
         if preds is not None:
             modes = preds.batch([ds.scene_id(int(j)) for j in idx], batch.pose.shape[1])
         else:
@@ -164,6 +167,11 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
+def new_scores(runs: dict[str, object]) -> dict[str, Scores]:
+    """Empty `Scores` for the input modes and for each run."""
+    return {"input": Scores()} | {k: Scores() for k in runs}
+
+
 def score_rows(inputs: Scores, refined: dict[str, Scores]) -> dict[str, dict[str, float]]:
     """{"input": metrics, run: metrics + fde_change relative to the input}."""
     base = inputs.result()
@@ -176,9 +184,10 @@ def score_rows(inputs: Scores, refined: dict[str, Scores]) -> dict[str, dict[str
 
 
 def recording_table(per_rec: dict[str, dict[str, dict[str, float]]]) -> str:
-    """One line per recording: scenes, the input's minJointFDE and each run's FDE change."""
-    runs = [k for k in next(iter(per_rec.values())) if k != "input"]
-    head = "| recording | scenes | input minJointFDE | " + " | ".join(Path(r).name for r in runs) + " |\n"
+    """One line per recording: scenes, the input's minJointFDE and each run's minJointFDE change."""
+    runs = [k for k in next(iter(per_rec.values()), {}) if k != "input"]
+    head = "| recording | scenes | input minJointFDE | "
+    head += " | ".join(f"{r}: FDE change" for r in runs) + " |\n"
     head += "|---" * (3 + len(runs)) + "|\n"
     lines = [
         f"| {rec} | {int(rows['input']['scenes'])} | {rows['input']['minJointFDE']:.3f} | "

@@ -20,7 +20,7 @@ from torch import nn
 from tqdm import tqdm
 
 from model import io_spec, metrics
-from model.batching import batch_indices, subset_indices
+from model.batching import batch_indices, chunks, subset_indices
 from model.data import split
 from model.data.dataset import SceneDataset
 from model.data.interaction import default_data_root
@@ -73,7 +73,7 @@ def scene_batches(scenes: np.ndarray, counts: np.ndarray | None, batch_size: int
     """Scene indices per batch: with `counts` (agents per scene) similar agent counts together in a seeded
     random order (training); without, `scenes` in order (validation)."""
     if counts is None:
-        return [scenes[i : i + batch_size] for i in range(0, len(scenes), batch_size)]
+        return chunks(scenes, batch_size)
     return [scenes[b] for b in batch_indices(counts[scenes], batch_size, seed)]
 
 
