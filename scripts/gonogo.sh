@@ -31,12 +31,14 @@
 #   q: (j) without dropout (dropout=0: the training loss still falls at epoch 8 of the shipped run)
 #   r: (e) on the shipped network with the Laplace loss: the `Predict` variant that also reads the shipped baseline's
 #      per-mode embeddings, on its in-sample modes (compare with j)
+#   s: (j) with the Laplace scale also predicted per sample, as the official code does (scale_head=true: log b =
+#      the per-step log_scale + an MLP of each iteration's trajectory token, zero-initialised; training only)
 # Every row pins its loss (the shipped configuration's loss changed to laplace in 0.4.0; rows a-i: Huber).
 # (The shipped recipe, model/configs/refiner.json, trains on all training scenes and mixes the two inputs.)
-# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r [CPU]   (each run is resumable: the same command continues it)
+# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r|s [CPU]   (each run is resumable: the same command continues it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r}
+row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r|s}
 cpu=${2:-0}
 huber=(--set loss=huber --set loss_scale=false)
 pinned=(--set topology=full --set lane_topk=8 --set tt_attention=edge_keys --set iters=3 "${huber[@]}")
@@ -63,6 +65,7 @@ case $row in
   p) name=p_laplace_modeattn_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set mode_attention=true) ;;
   q) name=q_laplace_dropout0_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set dropout=0) ;;
   r) name=r_laplace_embed_insample; pred=.cache/predictions/baseline_emb; net=("${laplace[@]}" --set mode_embed_dim=128) ;;
+  s) name=s_laplace_sample_scale_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set scale_head=true) ;;
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \

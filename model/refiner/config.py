@@ -65,6 +65,10 @@ class RefinerConfig:
     # (The official code predicts the scale per sample; here it is one per step, i.e. an L1 loss whose weight
     # per step 1 / b_t is learned.)
     loss_scale: bool = False
+    # With loss_scale: the scale is also predicted per sample, as the official code does: log b of each (agent,
+    # mode, step) = log_scale[t] + an MLP of that iteration's trajectory token (zero-initialised, so training starts
+    # at the per-step scale). Training only: `forward(..., with_scale=True)`; exported graphs never compute it.
+    scale_head: bool = False
     modes: int = io_spec.NUM_MODES
     fut_steps: int = io_spec.FUT_STEPS
     lane_points: int = io_spec.LANE_POINTS
@@ -148,6 +152,8 @@ class TrainConfig(TrainSettings):
             raise ValueError(f"huber_mix {self.huber_mix} needs loss laplace or distance and a value >= 0")
         if (self.loss == "laplace") != self.model.loss_scale:
             raise ValueError("loss=laplace and the network's loss_scale=true go together (the scale it learns)")
+        if self.model.scale_head and not self.model.loss_scale:
+            raise ValueError("scale_head=true predicts the Laplace scale per sample: needs loss=laplace, loss_scale=true")
         if not 0.0 <= self.mix_prob <= 1.0 or (self.mix_prob > 0 and not self.mix_pred_dir):
             raise ValueError(f"mix_prob {self.mix_prob} needs 0 <= mix_prob <= 1 and a mix_pred_dir")
         if not 0.0 <= self.physics_prob <= 1.0:

@@ -51,6 +51,7 @@ def refinement_loss(
     log_scale: Tensor | None = None,
     distance: bool = False,
     huber_mix: float = 0.0,
+    sample_log_scale: Tensor | None = None,
 ) -> Tensor:
     """L = 1/I sum_l mean Huber(Y_{l, k_l} - Y_gt), k_l the best joint world of iteration l.
 
@@ -67,6 +68,8 @@ def refinement_loss(
             of it on each coordinate, so the loss is half the winner's mean displacement.
         huber_mix: with `log_scale` or `distance`, this weight x the Huber(beta) loss is added to it (the tails that
             an L1-type loss gives up on, which the miss rates count).
+        sample_log_scale: with `log_scale`, (I, B, A, K, T) per-sample offsets of log b (the official code's
+            predicted scale): the winner's are added to `log_scale`, the same for both coordinates.
 
     Returns:
         scalar loss (mean over regressed agent-steps and both coordinates, then over iterations).
@@ -75,11 +78,17 @@ def refinement_loss(
     step_mask = (fut_mask & reg.unsqueeze(-1)).unsqueeze(-1).to(outputs.dtype)  # (B, A, T, 1)
     denom = (2.0 * step_mask.sum()).clamp_min(1.0)
     losses = []
-    for pred in outputs:
+    if sample_log_scale is not None and log_scale is None:
+        raise ValueError("sample_log_scale offsets the Laplace scale: pass log_scale too")
+    for it, pred in enumerate(outputs):
         k = joint_best_world(pred.detach(), gt, fut_mask, scored & agent_mask, final_weight)
         idx = k[:, None, None, None, None].expand(-1, pred.shape[1], 1, *pred.shape[3:])
         best = torch.gather(pred, 2, idx).squeeze(2)  # (B, A, T, 2)
-        err = _elementwise(best, gt, beta, log_scale, distance, huber_mix)
+        scale = log_scale
+        if sample_log_scale is not None and log_scale is not None:
+            offset = torch.gather(sample_log_scale[it], 2, idx[..., 0]).squeeze(2)  # (B, A, T)
+            scale = log_scale + offset.unsqueeze(-1)
+        err = _elementwise(best, gt, beta, scale, distance, huber_mix)
         loss = (err * step_mask).sum() / denom
         if final_weight:
             last = step_mask[:, :, -1]  # (B, A, 1)

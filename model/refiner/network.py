@@ -80,10 +80,14 @@ class SRefiner(nn.Module):
         self.iter_embed = nn.Parameter(torch.zeros(cfg.iters, d))
         # log b of the Laplace training loss per future step and coordinate (cfg.loss_scale); unused by forward
         self.log_scale = nn.Parameter(torch.zeros(t, 2)) if cfg.loss_scale else None
+        self.scale_head = MLP((d, d, t)) if cfg.scale_head else None  # per-sample log b offset, training only
         self.head = MLP((d, 2 * d, t * 2))
         with torch.no_grad():  # start close to the identity refinement: small, smooth first deltas
             self.head[-1].weight.mul_(0.1)
             self.head[-1].bias.zero_()
+            if self.scale_head is not None:  # starts at the per-step scale log_scale
+                self.scale_head[-1].weight.zero_()
+                self.scale_head[-1].bias.zero_()
 
     @property
     def _tt_soft(self) -> bool:
@@ -105,11 +109,13 @@ class SRefiner(nn.Module):
         lane_mask: Tensor,
         mode_embed: Tensor | None = None,
         final_only: bool = False,
-    ) -> Tensor:
+        with_scale: bool = False,
+    ) -> Tensor | tuple[Tensor, Tensor]:
         """Refine; returns (I, B, A, K, T, 2) scene-frame trajectories Y_1..Y_I ((1, ...) Y_I with `final_only`,
         which skips the earlier iterations' scene-frame outputs: nothing in an exported graph reads them).
 
         mode_embed: (B, A, K, E) the forecaster's per-mode embeddings, required iff `cfg.mode_embed_dim` > 0.
+        with_scale: also return (I, B, A, K, T) per-sample log Laplace scale offsets (`cfg.scale_head`, training).
         """
         cfg = self.cfg
         origin, rot = pose[..., :2], rotation(pose[..., 2])
@@ -127,7 +133,9 @@ class SRefiner(nn.Module):
             feat = feat + self.embed_in(mode_embed)
         pose_edge = topo.relative_pose(origin, rot) if not self._tt_soft else None
         keys: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
-        outs = []
+        outs, scales = [], []
+        if with_scale and self.scale_head is None:
+            raise ValueError("with_scale needs a network built with scale_head=true")
 
         def scene_frame(y_local: Tensor) -> Tensor:
             return rotate(y_local.unflatten(-1, (cfg.fut_steps, 2)), rot_y) + origin[:, :, None, None]
@@ -139,10 +147,13 @@ class SRefiner(nn.Module):
                 keys = self._topology(src, origin, rot, table, agent_mask, pose_edge)
             stage = self.stages[0 if cfg.shared_iterations else it]
             feat = self._attend(stage, feat, *keys, self._mode_keys(y))
-            y = y + self.head(feat + self.iter_embed[it])  # local-frame deltas, (B, A, K, T * 2)
+            token = feat + self.iter_embed[it]
+            y = y + self.head(token)  # local-frame deltas, (B, A, K, T * 2)
             if not final_only or it == cfg.iters - 1:
                 outs.append(scene_frame(y))
-        return torch.stack(outs)
+            if with_scale and self.scale_head is not None:
+                scales.append(self.scale_head(token))
+        return (torch.stack(outs), torch.stack(scales)) if with_scale else torch.stack(outs)
 
     def _topology(
         self,
@@ -240,7 +251,9 @@ class ExportWrapper(nn.Module):
         mode_embed: Tensor | None = None,
     ) -> Tensor:
         args = (modes, hist_xy, hist_mask, pose, agent_mask, lanes, lane_attr, lane_mask, mode_embed)
-        return self.model(*args, final_only=True)[0]
+        out = self.model(*args, final_only=True)
+        assert isinstance(out, Tensor)
+        return out[0]
 
 
 # keys that leave the weights' shapes as they are

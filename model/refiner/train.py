@@ -88,9 +88,12 @@ def to_device(
     return out
 
 
-def run_net(net: nn.Module, x: dict[str, torch.Tensor]) -> torch.Tensor:
-    """The refiner on a `to_device` dict (mode embeddings passed where present)."""
-    extra = {"mode_embed": x["mode_embed"]} if "mode_embed" in x else {}
+def run_net(net: nn.Module, x: dict[str, torch.Tensor], with_scale: bool = False) -> Any:
+    """The refiner on a `to_device` dict (mode embeddings passed where present): every iteration's modes, plus
+    the per-sample log-scale offsets with `with_scale` (`SRefiner.forward`)."""
+    extra: dict[str, Any] = {"mode_embed": x["mode_embed"]} if "mode_embed" in x else {}
+    if with_scale:
+        extra["with_scale"] = True
     return net(*(x[k] for k in INPUTS), **extra)
 
 
@@ -135,7 +138,7 @@ class RefinerTask:
         cfg = self.cfg
         batch, modes, emb = self.prepare(self.train_ds, idx, augment=True)
         x = to_device(batch, modes, self.device, emb)
-        out = run_net(model, x)
+        out, sample_scale = run_net(model, x, True) if cfg.model.scale_head else (run_net(model, x), None)
         loss = refinement_loss(
             out,
             x["fut_xy"],
@@ -148,6 +151,7 @@ class RefinerTask:
             self.net.log_scale if cfg.loss == "laplace" else None,
             cfg.loss == "distance",
             cfg.huber_mix,
+            sample_scale,
         )
         return loss, len(batch.pose)
 

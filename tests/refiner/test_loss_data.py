@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from model import io_spec
 from model.refiner.data import Predictions, load_predictions, save_predictions
 from model.refiner.loss import joint_best_world, laplace_nll, refinement_loss
 
@@ -189,3 +190,51 @@ def test_predictions_round_trip_per_mode_embeddings(tmp_path):
         preds.embeds([("LOC/vehicle_tracks_001", 1)], num_agents=2)
     with pytest.raises(ValueError, match="one row per agent"):
         save_predictions(tmp_path, "LOC/vehicle_tracks_002", scenes, windows=[1, 2], embeds=embeds[::-1])
+
+
+def test_per_sample_scale_offsets_the_winners_laplace_scale():
+    gt, fut_mask, agent_mask, scored = _scene()
+    pred = gt[:, :, None].repeat(1, 1, 2, 1, 1)
+    pred[0, :2, 0, :, 0] += 0.5  # world 0 best, x off by 0.5 m
+    pred[0, :2, 1] += 3.0
+    log_scale = torch.zeros(4, 2)
+    offset = torch.zeros(1, 1, 3, 2, 4)  # (I, B, A, K, T)
+    offset[0, 0, 0, 0] = float(np.log(0.5))  # agent 0, world 0: b = 0.5 at every step
+    offset[0, 0, 1, 1] = 5.0  # agent 1, world 1 (not the winner): ignored
+    a0 = (np.log(2 * 0.5) + 0.5 / 0.5) * 4 + np.log(1.0) * 4  # x terms + y terms (|error| 0, b 0.5)
+    a1 = (np.log(2.0) + 0.5) * 4 + np.log(2.0) * 4  # b = 1
+    want = (a0 + a1) / 16  # 2 agents x 4 steps x 2 coordinates
+    loss = refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, log_scale=log_scale, sample_log_scale=offset)
+    assert loss.item() == pytest.approx(want, rel=1e-6)
+    with pytest.raises(ValueError, match="log_scale"):
+        refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, sample_log_scale=offset)
+
+
+def test_scale_head_starts_at_the_per_step_scale_and_leaves_the_modes_alone():
+    from model.refiner.config import RefinerConfig, TrainConfig
+    from model.refiner.network import SRefiner
+
+    with pytest.raises(ValueError, match="scale_head"):
+        TrainConfig(model=RefinerConfig(scale_head=True))
+    cfg = RefinerConfig(dim=16, heads=2, loss_scale=True, scale_head=True, context=True)
+    torch.manual_seed(0)
+    net = SRefiner(cfg).eval()
+    b, a, k, t, n_lanes = 1, 3, cfg.modes, cfg.fut_steps, 5
+    g = torch.Generator().manual_seed(1)
+    args = (
+        torch.randn(b, a, k, t, 2, generator=g),
+        torch.randn(b, a, io_spec.HIST_STEPS, 2, generator=g),
+        torch.ones(b, a, io_spec.HIST_STEPS, dtype=torch.bool),
+        torch.randn(b, a, 3, generator=g),
+        torch.ones(b, a, dtype=torch.bool),
+        torch.randn(b, n_lanes, cfg.lane_points, 2, generator=g),
+        torch.zeros(b, n_lanes, cfg.lane_attr_dim),
+        torch.ones(b, n_lanes, dtype=torch.bool),
+    )
+    with torch.no_grad():
+        plain = net(*args)
+        modes, offsets = net(*args, with_scale=True)
+    assert torch.equal(plain, modes) and offsets.shape == (cfg.iters, b, a, k, t)
+    assert torch.count_nonzero(offsets) == 0  # zero-initialised: log b = log_scale[t] at the start
+    with pytest.raises(ValueError, match="scale_head"):
+        SRefiner(RefinerConfig(dim=16, heads=2))(*args, with_scale=True)
