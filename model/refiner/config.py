@@ -153,7 +153,9 @@ class TrainConfig(TrainSettings):
         if (self.loss == "laplace") != self.model.loss_scale:
             raise ValueError("loss=laplace and the network's loss_scale=true go together (the scale it learns)")
         if self.model.scale_head and not self.model.loss_scale:
-            raise ValueError("scale_head=true predicts the Laplace scale per sample: needs loss=laplace, loss_scale=true")
+            raise ValueError(
+                "scale_head=true predicts the Laplace scale per sample: needs loss=laplace, loss_scale=true"
+            )
         if not 0.0 <= self.mix_prob <= 1.0 or (self.mix_prob > 0 and not self.mix_pred_dir):
             raise ValueError(f"mix_prob {self.mix_prob} needs 0 <= mix_prob <= 1 and a mix_pred_dir")
         if not 0.0 <= self.physics_prob <= 1.0:
