@@ -116,23 +116,17 @@ def main(args: argparse.Namespace) -> int:
     models = {str(r): build_from_checkpoint(Path(r) / f"{args.checkpoint}.pt", overrides)[0] for r in args.runs}
     scenes = subset_indices(len(ds), args.max_val_scenes, 0)
     keys = [ds.scene_id(int(j))[0] if args.per_recording else "" for j in scenes]
-    inputs, refined = Scores(), {k: Scores() for k in models}
+    total = new_scores(models)
     per_rec: dict[str, dict[str, Scores]] = {}
     for idx in tqdm(batches_by_key(scenes, keys, args.batch_size), desc="refiner-report", unit="batch"):
         batch = collate([ds[int(j)] for j in idx])
-        rec: dict[str, Scores] = {}
-        if args.per_recording:
-            rec = per_rec.setdefault(ds.scene_id(int(idx[0]))[0], new_scores(models))
-        if preds is not None:
-            modes = preds.batch([ds.scene_id(int(j)) for j in idx], batch.pose.shape[1])
-        else:
-            modes = physics_modes(batch)
-        inputs.update(modes, batch)
-        if args.per_recording:
-            rec["input"].update(modes, batch)
+        ids = [ds.scene_id(int(j)) for j in idx]
+        sinks = [total] + ([per_rec.setdefault(ids[0][0], new_scores(models))] if args.per_recording else [])
+        modes = preds.batch(ids, batch.pose.shape[1]) if preds is not None else physics_modes(batch)
+        for sink in sinks:
+            sink["input"].update(modes, batch)
         seen = hide_history(batch, batch.agent_mask) if args.no_history else batch
         feeds = {**{k: torch.from_numpy(v) for k, v in seen.as_dict().items()}, "modes": torch.from_numpy(modes)}
-        ids = [ds.scene_id(int(j)) for j in idx]
         with torch.no_grad():
             for name, model in models.items():
                 extra = {}
@@ -142,10 +136,9 @@ def main(args: argparse.Namespace) -> int:
                     extra["mode_embed"] = torch.from_numpy(preds.embeds(ids, batch.pose.shape[1]))
                 net_in = io_spec.REFINER_CONTRACT.feeds(feeds).values()
                 out = model(*net_in, **extra).numpy()
-                refined[name].update(out, batch)
-                if args.per_recording:
-                    rec[name].update(out, batch)
-    rows = score_rows(inputs, refined)
+                for sink in sinks:
+                    sink[name].update(out, batch)
+    rows = score_rows(total)
     report = {
         "forecaster": args.forecaster,
         "refiner_history": "none" if args.no_history else "full",
@@ -156,7 +149,7 @@ def main(args: argparse.Namespace) -> int:
         "rows": rows,
     }
     if args.per_recording:
-        report["per_recording"] = {r: score_rows(s.pop("input"), s) for r, s in per_rec.items()}
+        report["per_recording"] = {r: score_rows(s) for r, s in per_rec.items()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
     table = markdown_table(rows)
@@ -172,11 +165,13 @@ def new_scores(runs: dict[str, object]) -> dict[str, Scores]:
     return {"input": Scores()} | {k: Scores() for k in runs}
 
 
-def score_rows(inputs: Scores, refined: dict[str, Scores]) -> dict[str, dict[str, float]]:
-    """{"input": metrics, run: metrics + fde_change relative to the input}."""
-    base = inputs.result()
+def score_rows(scores: dict[str, Scores]) -> dict[str, dict[str, float]]:
+    """`new_scores` accumulated -> {"input": metrics, run: metrics + fde_change relative to the input}."""
+    base = scores["input"].result()
     rows = {"input": base}
-    for name, s in refined.items():
+    for name, s in scores.items():
+        if name == "input":
+            continue
         r = s.result()
         r["fde_change"] = r["minJointFDE"] / base["minJointFDE"] - 1.0
         rows[name] = r
