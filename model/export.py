@@ -103,13 +103,20 @@ def export_onnx(
     return sidecar
 
 
+# onnx-simplifier passes left out: the batched MatMul + Add -> Reshape + Gemm + Reshape rewrite adds five shape
+# kernels per linear layer on a rank >= 3 input (100 of the refiner's 862), for the same arithmetic: without it a
+# 1-agent refinement is 8 % faster, a 10-agent one the same (README "Fast refinement").
+SKIPPED_SIMPLIFIER_PASSES = ("fuse_matmul_add_bias_into_gemm_batched",)
+
+
 def simplified(proto: Any) -> Any:
-    """The graph after onnx-simplifier (constant folding of the exporter's shape arithmetic, fused MatMul + Add;
-    about 1/3 fewer nodes and 3-5 % less time per refiner inference on this machine); the same graph when the
-    simplifier cannot verify its result. Parity with torch is checked on the saved file either way."""
+    """The graph after onnx-simplifier (constant folding of the exporter's shape arithmetic; about 1/2 fewer nodes
+    and 3-5 % less time per refiner inference on this machine), without `SKIPPED_SIMPLIFIER_PASSES`; the same
+    graph when the simplifier cannot verify its result. Parity with torch is checked on the saved file either
+    way."""
     import onnxsim
 
-    out, ok = onnxsim.simplify(proto)
+    out, ok = onnxsim.simplify(proto, skipped_optimizers=list(SKIPPED_SIMPLIFIER_PASSES))
     if not ok:
         return proto
     del out.graph.value_info[:]  # its intermediate shape annotations can be wrong (rank 0 for a 5-D tensor)

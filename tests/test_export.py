@@ -124,3 +124,22 @@ def test_shipped_sidecars_carry_meaningful_versions():
         assert re.fullmatch(rf"{re.escape(MODEL_SEMVER[name])}\+interaction-train\.20\d{{6}}", side["version"])
         assert side["training_data"].startswith("INTERACTION")
         assert side["sha256"] == sha256_file(ROOT / "artifacts" / side["onnx_file"])
+
+
+def test_simplifier_leaves_rank_3_linear_layers_unrewritten(tmp_path):
+    """`SKIPPED_SIMPLIFIER_PASSES`: a Linear on a (B, N, C) input stays MatMul + Add, not Reshape + Gemm +
+    Reshape with its shape kernels (the refiner's MLPs go 2-D themselves, `model.nn.embedding.on_rows`)."""
+    import warnings
+
+    import torch
+
+    from model.export import simplified
+
+    layer = torch.nn.Linear(8, 4).eval()
+    path = tmp_path / "linear.onnx"
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # TorchScript-exporter deprecation
+        axes = {"x": {0: "b", 1: "n"}}
+        torch.onnx.export(layer, (torch.randn(2, 3, 8),), str(path), input_names=["x"], dynamic_axes=axes, dynamo=False)
+    ops = [n.op_type for n in simplified(onnx.load(str(path))).graph.node]
+    assert sorted(ops) == ["Add", "MatMul"], ops

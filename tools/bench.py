@@ -151,20 +151,28 @@ def _feed(sess: Any, f: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {i.name: f[i.name] for i in sess.get_inputs()}
 
 
+COMPARE_BLOCKS = 10  # compare_graphs: blocks of runs per graph
+
+
 def compare_graphs(current: Any, previous: Any, f: dict[str, np.ndarray], iters: int) -> dict[str, float]:
-    """p50 (ms) of two refiner graphs on the same scene, runs interleaved so that both see the same machine."""
-    a, b = _feed(current, f), _feed(previous, f)
-    ta, tb = [], []
-    for _ in range(3):
-        current.run(None, a), previous.run(None, b)
-    for _ in range(iters):
-        t0 = time.perf_counter()
-        current.run(None, a)
-        t1 = time.perf_counter()
-        previous.run(None, b)
-        ta.append(t1 - t0)
-        tb.append(time.perf_counter() - t1)
-    cur, prev = 1e3 * float(np.median(ta)), 1e3 * float(np.median(tb))
+    """p50 (ms) of two refiner graphs on the same scene: `COMPARE_BLOCKS` blocks of iters / blocks runs of one
+    graph, the graphs taking turns, so that both see the same machine and each runs as a serving worker runs
+    it, again and again with its own weights and buffers in the cache (alternating run by run makes every run
+    start from the other graph's, which hides differences of a few per cent)."""
+    feeds = [_feed(current, f), _feed(previous, f)]
+    sessions = [current, previous]
+    times: list[list[float]] = [[], []]
+    per_block = max(1, iters // COMPARE_BLOCKS)
+    for sess, feed in zip(sessions, feeds, strict=True):
+        for _ in range(3):
+            sess.run(None, feed)
+    for _ in range(COMPARE_BLOCKS):
+        for sess, feed, out in zip(sessions, feeds, times, strict=True):
+            for _ in range(per_block):
+                t0 = time.perf_counter()
+                sess.run(None, feed)
+                out.append(time.perf_counter() - t0)
+    cur, prev = (1e3 * float(np.median(t)) for t in times)
     return {"agents": int(f["pose"].shape[1]), "current_p50_ms": cur, "previous_p50_ms": prev, "ratio": cur / prev}
 
 

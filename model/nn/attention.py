@@ -5,6 +5,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from model.nn.embedding import on_rows
+
 NEG_INF: float = -1e9
 # logits more than this below their row's maximum are raised to it before the softmax: exp(-50) ~ 2e-22 is a
 # normal float, whereas exp(-1e9 - max) underflows through the subnormal range, where every floating-point
@@ -110,9 +112,10 @@ class EdgeBiasSelfAttention(_Block):
         w, b, d = self.pair.weight, self.pair.bias, self.pair.weight.shape[0] - self.heads
         # two products with row blocks of the one weight (constants of the exported graph), not one product
         # sliced: slicing the (..., N, N, D + H) result would copy it
-        bias = nn.functional.linear(pair, w[d:], b[d:])
+        bias = on_rows(lambda r: nn.functional.linear(r, w[d:], b[d:]), pair)
         n = bias.dim()
-        return bias.permute(*range(n - 3), n - 1, n - 3, n - 2), nn.functional.linear(pair, w[:d], b[:d])
+        values = on_rows(lambda r: nn.functional.linear(r, w[:d], b[:d]), pair)
+        return bias.permute(*range(n - 3), n - 1, n - 3, n - 2), values
 
     def forward(self, x: Tensor, bias: Tensor, values: Tensor, mask: Tensor) -> Tensor:
         """x (..., N, D); bias (..., H, N, N) and values (..., N, N, D) from `pair_terms`; mask (..., N, N) bool

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import torch
 from torch import Tensor, nn
@@ -26,6 +27,33 @@ class MLP(nn.Sequential):
                 layers.append(nn.ReLU())
         super().__init__(*layers)
 
+    def forward(self, x: Tensor) -> Tensor:
+        """(..., dims[0]) -> (..., dims[-1]), computed on the rows as one 2-D matrix (`on_rows`)."""
+        return on_rows(super().forward, x)
+
+    def after_first(self, h: Tensor) -> Tensor:
+        """The layers after the first Linear, on its output h (for a first layer computed another way)."""
+
+        def rest(r: Tensor) -> Tensor:
+            for layer in list(self)[1:]:
+                r = layer(r)
+            return r
+
+        return on_rows(rest, h)
+
+
+def on_rows(fn: Callable[[Tensor], Tensor], x: Tensor) -> Tensor:
+    """fn applied to x (..., C) flattened to one (N, C) matrix of rows, the result unflattened (fn maps rows to
+    rows). The same values; in an exported graph every Linear of fn is then a 2-D MatMul + Add, which the
+    simplifier fuses into one Gemm: on a rank >= 3 input the bias is a second pass over the result (+8 % at 64
+    agents for the refiner's pair MLPs, whose rows are the K x A x A trajectory pairs)."""
+    if x.dim() <= 2:
+        return fn(x)
+    out = fn(x.reshape(-1, x.shape[-1]))
+    # the leading sizes as a tensor (an ONNX Shape): Python ints from x.shape can be traced as constants
+    shape = torch.cat([torch._shape_as_tensor(x)[:-1], torch._shape_as_tensor(out)[-1:]])
+    return torch._reshape_from_tensor(out, shape)
+
 
 class FourierEmbedding(nn.Module):
     """Per-coordinate Fourier features [x / max_period, sin(2 pi f x), cos(2 pi f x)], octave frequencies.
@@ -33,12 +61,19 @@ class FourierEmbedding(nn.Module):
     Args:
         num_freqs: frequencies per coordinate, 1 / max_period * 2^j for j < num_freqs.
         max_period: longest period in input units (metres).
+        in_features: C, the input width, when `linear` is used (it builds the (C, C * num_freqs) phase matrix).
     """
 
-    def __init__(self, num_freqs: int = 6, max_period: float = 128.0) -> None:
+    spread: Tensor | None
+
+    def __init__(self, num_freqs: int = 6, max_period: float = 128.0, in_features: int = 0) -> None:
         super().__init__()
         freqs = 2.0 * math.pi * (2.0 ** torch.arange(num_freqs, dtype=torch.float32)) / max_period
         self.register_buffer("freqs", freqs, persistent=False)
+        # kron(I_C, freqs): x @ spread = every coordinate times every frequency, coordinate-major (exact: one
+        # non-zero product per output)
+        spread = torch.kron(torch.eye(in_features), freqs.unsqueeze(0)) if in_features else None
+        self.register_buffer("spread", spread, persistent=False)
         self.max_period = max_period
 
     @property
@@ -51,3 +86,19 @@ class FourierEmbedding(nn.Module):
         phase = x.unsqueeze(-1) * self.freqs
         feats = torch.cat([x.unsqueeze(-1) / self.max_period, torch.sin(phase), torch.cos(phase)], -1)
         return feats.flatten(-2)
+
+    def linear(self, x: Tensor, layer: nn.Linear) -> Tensor:
+        """layer(self(x)) without the (..., C * expansion) feature tensor: (..., C) -> (..., out).
+
+        The phases come from one MatMul with `spread` (a broadcast multiply over a trailing axis of num_freqs is
+        slow in onnxruntime) and the layer's weight columns are regrouped by feature kind (constants in an
+        exported graph), so three MatMuls replace the Concat and the wide one. The same products as
+        layer(self(x)), summed in another order (about 0.1 ms less per 10-agent refiner inference)."""
+        if self.spread is None or self.spread.shape[0] != x.shape[-1]:
+            raise ValueError(f"FourierEmbedding.linear needs in_features={x.shape[-1]} at construction")
+        n = int(self.freqs.shape[0])
+        w = layer.weight.unflatten(1, (-1, self.expansion))  # (out, C, 1 + 2 n), columns of self(x) per coordinate
+        phase = x @ self.spread  # (..., C * n)
+        out = x @ (w[..., 0] / self.max_period).T
+        out = out + torch.sin(phase) @ w[..., 1 : 1 + n].flatten(1).T + torch.cos(phase) @ w[..., 1 + n :].flatten(1).T
+        return out if layer.bias is None else out + layer.bias

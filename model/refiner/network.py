@@ -51,7 +51,7 @@ class SRefiner(nn.Module):
         super().__init__()
         self.cfg = cfg
         d, t = cfg.dim, cfg.fut_steps
-        self.pe = FourierEmbedding(cfg.num_freqs)
+        self.pe = FourierEmbedding(cfg.num_freqs, in_features=t * 2)
         self.traj_enc = MLP((t * 2 * self.pe.expansion, 2 * d, d))
         self.context = (
             SceneContext(
@@ -123,7 +123,7 @@ class SRefiner(nn.Module):
         table = topo.lane_table(lanes, lane_attr, lane_mask, pad)
         rot_y = rot[:, :, None, None]  # (B, A, 1, 1, 2, 2)
         y = rotate_inv(modes - origin[:, :, None, None], rot_y).flatten(-2)  # local frame, (B, A, K, T * 2)
-        feat = self.traj_enc(self.pe(y))  # (B, A, K, D)
+        feat = self.traj_enc.after_first(self.pe.linear(y, self.traj_enc[0]))  # traj_enc(pe(y)), (B, A, K, D)
         if self.context is not None and self.fuse is not None:
             ctx = self.context(hist_xy, hist_mask, pose, agent_mask, table)
             feat = self.fuse(torch.cat([feat, ctx.unsqueeze(2).expand_as(feat)], -1))

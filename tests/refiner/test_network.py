@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
+from model.nn.embedding import MLP, FourierEmbedding
 from model.nn.geometry import rotate, rotation
 from model.refiner.config import TOPOLOGIES, RefinerConfig
 from model.refiner.loss import refinement_loss
@@ -199,3 +201,47 @@ def test_the_config_cannot_change_the_tensor_contract():
         RefinerConfig(fut_steps=20)
     with pytest.raises(ValueError, match="tensor contract"):
         RefinerConfig(modes=3)
+
+
+def test_fourier_linear_is_the_linear_layer_of_the_fourier_features():
+    """The trajectory encoder's first layer without the (..., 60 * 13) feature tensor: same values, gradients."""
+    torch.manual_seed(0)
+    pe = FourierEmbedding(6, in_features=60)
+    layer = torch.nn.Linear(60 * pe.expansion, 32)
+    x = (torch.randn(2, 5, 6, 60) * 40.0).requires_grad_(True)  # metres, up to ~150 m from the agent
+    fused, plain = pe.linear(x, layer), layer(pe(x))
+    assert torch.allclose(fused, plain, atol=2e-5, rtol=1e-5)
+    (g_fused,) = torch.autograd.grad(fused.square().sum(), x)
+    (g_plain,) = torch.autograd.grad(plain.square().sum(), x)
+    assert torch.allclose(g_fused, g_plain, atol=1e-3, rtol=1e-4)
+    with pytest.raises(ValueError, match="in_features=60"):
+        FourierEmbedding(6).linear(x, layer)
+
+
+def test_mlps_run_on_rows_with_the_same_values_and_keep_dynamic_sizes_in_onnx(tmp_path):
+    """MLP.forward flattens its input to (N, C) rows (one Gemm per Linear in onnxruntime); an MLP exported and
+    simplified as the shipped models are still accepts other leading sizes than the example's."""
+    import warnings
+
+    import onnx
+    import onnxruntime as ort
+
+    from model.export import simplified
+
+    torch.manual_seed(0)
+    mlp = MLP((11, 16, 8)).eval()
+    x = torch.randn(2, 3, 5, 5, 11)
+    assert torch.equal(mlp(x), mlp[3](mlp[2](mlp[1](mlp[0](x)))))
+    path = tmp_path / "mlp.onnx"
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # TorchScript-exporter deprecation
+        axes = {"x": {0: "b", 1: "a", 2: "i", 3: "j"}}
+        torch.onnx.export(mlp, (x,), str(path), input_names=["x"], dynamic_axes=axes, dynamo=False)
+    proto = simplified(onnx.load(str(path)))
+    assert {n.op_type for n in proto.graph.node} >= {"Gemm"}  # 2-D MatMul + Add fused
+    other = torch.randn(3, 7, 2, 4, 11)
+    got = ort.InferenceSession(proto.SerializeToString(), providers=["CPUExecutionProvider"]).run(
+        None, {"x": other.numpy()}
+    )[0]
+    assert got.shape == (3, 7, 2, 4, 8)
+    assert np.abs(got - mlp(other).detach().numpy()).max() < 1e-5
