@@ -31,7 +31,7 @@ OPSET = 17
 # Semantic version of each shipped model: major = tensor contract (model/io_spec.py), minor = a retrained or
 # re-architected network, patch = the same weights re-exported. The version string adds the training data
 # and the export date as semver build metadata, e.g. "1.0.0+interaction-train.20261216".
-MODEL_SEMVER = {"baseline": "1.0.0", "refiner": "0.6.0"}
+MODEL_SEMVER = {"baseline": "1.0.1", "refiner": "0.6.1"}
 
 
 def example_inputs(
@@ -104,8 +104,9 @@ def export_onnx(
 
 
 # onnx-simplifier passes left out: the batched MatMul + Add -> Reshape + Gemm + Reshape rewrite adds five shape
-# kernels per linear layer on a rank >= 3 input (100 of the refiner's 862), for the same arithmetic: without it a
-# 1-agent refinement is 8 % faster, a 10-agent one the same (README "Fast refinement").
+# nodes per linear layer on a rank >= 3 input (100 of the 888 nodes of refiner 0.6.0). Its one gain, the bias
+# inside the Gemm, comes from running the MLPs on 2-D rows instead (`model.nn.rows.on_rows`); skipping it without
+# that made a 64-agent refinement 8 % slower (README "Latency and throughput", session 8).
 SKIPPED_SIMPLIFIER_PASSES = ("fuse_matmul_add_bias_into_gemm_batched",)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from tools import bench
 
@@ -25,13 +26,33 @@ class _Recorder:
         return [feed["pose"]]
 
 
-def test_compare_graphs_runs_blocks_of_one_graph_in_turn():
+def _runs(calls: list[str]) -> list[tuple[str, int]]:
+    """Consecutive runs of one graph: [(name, count), ...]."""
+    out: list[tuple[str, int]] = []
+    for c in calls:
+        out = out[:-1] + [(c, out[-1][1] + 1)] if out and out[-1][0] == c else [*out, (c, 1)]
+    return out
+
+
+@pytest.mark.parametrize(
+    ("iters", "expected"),
+    [
+        # 4 blocks of 12, 11, 11, 11 timed runs, each after one warm-up run; the first graph alternates
+        (45, [("new", 13), ("old", 13 + 12), ("new", 12 + 12), ("old", 12 + 12), ("new", 12)]),
+        (7, [("new", 8), ("old", 8)]),  # fewer than 10 runs per block: one block
+    ],
+)
+def test_compare_graphs_runs_blocks_of_one_graph_in_turn(iters, expected):
     calls: list[str] = []
     feed = {"pose": np.zeros((1, 10, 3), np.float32), "lanes": np.zeros((1, 4, 10, 2), np.float32)}
-    out = bench.compare_graphs(_Recorder("new", calls), _Recorder("old", calls), feed, iters=40)
-    timed = calls[6:]  # after three warm-up runs of each
-    per_block = 40 // bench.COMPARE_BLOCKS
-    assert calls[:6] == ["new"] * 3 + ["old"] * 3
-    assert timed == (["new"] * per_block + ["old"] * per_block) * bench.COMPARE_BLOCKS
+    out = bench.compare_graphs(_Recorder("new", calls), _Recorder("old", calls), feed, iters=iters)
+    assert _runs(calls) == expected
     assert out["agents"] == 10 and out["current_p50_ms"] > 0 and out["previous_p50_ms"] > 0
     assert out["ratio"] == out["current_p50_ms"] / out["previous_p50_ms"]
+
+
+def test_compare_graphs_uses_at_most_ten_blocks():
+    calls: list[str] = []
+    bench.compare_graphs(_Recorder("new", calls), _Recorder("old", calls), {"pose": np.zeros((1, 3, 3))}, 1000)
+    assert calls.count("new") == calls.count("old") == 1000 + bench.COMPARE_BLOCKS
+    assert len(_runs(calls)) == bench.COMPARE_BLOCKS + 1  # blocks of one graph meet in pairs after the first

@@ -5,9 +5,10 @@ INTERACTION windows (model.data); a scene with fewer agents than wanted gets cop
 shifted by 200 m (outside every neighbourhood radius), one with more is cut to the nearest agents.
 Input modes come from the shipped baseline ONNX. Both runtimes use one thread.
 
-Ratios measured in the same process, so that they survive machine-to-machine noise: this graph vs an earlier
-one (`--previous`), a batch of 8 real scenes of similar size vs the same scenes one at a time, Predict
-(baseline + refiner) at 10 agents, and the graph's MatMul throughput against `torch.matmul` of the same shapes.
+Ratios measured in the same process, so that they survive machine-to-machine noise: this graph vs earlier ones
+(`--previous`, `--also-previous`, at every agent count), a batch of 8 real scenes of similar size vs the same
+scenes one at a time, Predict (baseline + refiner) at 10 agents, and the graph's MatMul throughput against
+`torch.matmul` of the same shapes.
 """
 
 from __future__ import annotations
@@ -128,9 +129,14 @@ def run(args: argparse.Namespace) -> int:
         report["per_lane_count"][str(n)] = _timeit(lambda f=f: sess.run(None, {k: f[k] for k in names}), args.iters)
     report["batched"] = _batched(sess, names, feeds, args.batch, args.iters)
     typical = resize_agents(feeds[0], TYPICAL_AGENTS)
-    if args.previous and Path(args.previous).is_file():
-        report["vs_previous"] = compare_graphs(sess, session(args.previous), typical, args.iters)
-        report["vs_previous"]["previous"] = str(args.previous)
+    previous = [str(p) for p in [args.previous, *args.also_previous] if p and Path(p).is_file()]
+    by_agents = {
+        p: {str(n): compare_graphs(sess, other, resize_agents(feeds[0], n), args.iters) for n in AGENT_COUNTS}
+        for p, other in ((p, session(p)) for p in previous)
+    }
+    report["vs_previous_by_agents"] = by_agents
+    if previous:  # the first one at 10 agents, as before
+        report["vs_previous"] = {**by_agents[previous[0]][str(TYPICAL_AGENTS)], "previous": previous[0]}
     report["batch_of_8"] = batch_vs_single(sess, names, feeds, BATCH_OF, args.iters)
     report["predict"] = predict_latency(session(Path(args.model_dir) / "baseline.onnx"), sess, typical, args.iters)
     report["matmul"] = matmul_efficiency(Path(args.model_dir) / "refiner.onnx", typical)
@@ -151,27 +157,28 @@ def _feed(sess: Any, f: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {i.name: f[i.name] for i in sess.get_inputs()}
 
 
-COMPARE_BLOCKS = 10  # compare_graphs: blocks of runs per graph
+COMPARE_BLOCKS = 10  # compare_graphs: at most this many blocks per graph
+MIN_PER_BLOCK = 10  # timed runs per block, at least (fewer blocks for small --iters)
 
 
 def compare_graphs(current: Any, previous: Any, f: dict[str, np.ndarray], iters: int) -> dict[str, float]:
-    """p50 (ms) of two refiner graphs on the same scene: `COMPARE_BLOCKS` blocks of iters / blocks runs of one
-    graph, the graphs taking turns, so that both see the same machine and each runs as a serving worker runs
-    it, again and again with its own weights and buffers in the cache (alternating run by run makes every run
-    start from the other graph's, which hides differences of a few per cent)."""
-    feeds = [_feed(current, f), _feed(previous, f)]
-    sessions = [current, previous]
+    """p50 (ms) of two refiner graphs on the same scene, `iters` timed runs each, in blocks of runs of one graph
+    with the graphs taking turns: both see the same machine, and each runs as a serving worker runs it, again
+    and again with its own weights and buffers in the cache (alternating run by run makes every run start from
+    the other graph's, which hides differences of a few per cent). Every block starts with one untimed run, and
+    the graph that goes first alternates between blocks."""
+    pairs = [(current, _feed(current, f)), (previous, _feed(previous, f))]
+    blocks = max(1, min(COMPARE_BLOCKS, iters // MIN_PER_BLOCK))
+    sizes = [iters // blocks + (1 if b < iters % blocks else 0) for b in range(blocks)]
     times: list[list[float]] = [[], []]
-    per_block = max(1, iters // COMPARE_BLOCKS)
-    for sess, feed in zip(sessions, feeds, strict=True):
-        for _ in range(3):
+    for b, size in enumerate(sizes):
+        for g in (0, 1) if b % 2 == 0 else (1, 0):
+            sess, feed = pairs[g]
             sess.run(None, feed)
-    for _ in range(COMPARE_BLOCKS):
-        for sess, feed, out in zip(sessions, feeds, times, strict=True):
-            for _ in range(per_block):
+            for _ in range(size):
                 t0 = time.perf_counter()
                 sess.run(None, feed)
-                out.append(time.perf_counter() - t0)
+                times[g].append(time.perf_counter() - t0)
     cur, prev = (1e3 * float(np.median(t)) for t in times)
     return {"agents": int(f["pose"].shape[1]), "current_p50_ms": cur, "previous_p50_ms": prev, "ratio": cur / prev}
 
@@ -291,6 +298,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=str(paths.ARTIFACTS / "bench" / "refiner_before_lean.onnx"),
         help="an earlier refiner.onnx timed against this one in the same run (default: the shipped "
         "refiner's graph before the lean rewrite; skipped when the file is missing)",
+    )
+    p.add_argument(
+        "--also-previous",
+        action="append",
+        default=[],
+        metavar="ONNX",
+        help="more earlier refiner.onnx files to time against this one (e.g. the last release's, from git); "
+        "every previous graph is compared at every agent count (vs_previous_by_agents)",
     )
     p.add_argument("--report", help="write the JSON report here")
     p.set_defaults(func=run)

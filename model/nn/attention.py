@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from model.nn.embedding import on_rows
+from model.nn.rows import on_rows
 
 NEG_INF: float = -1e9
 # logits more than this below their row's maximum are raised to it before the softmax: exp(-50) ~ 2e-22 is a

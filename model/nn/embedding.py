@@ -1,12 +1,13 @@
-"""MLPs and Fourier positional encodings."""
+"""MLPs (run on rows, `model.nn.rows.on_rows`) and Fourier positional encodings."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import torch
 from torch import Tensor, nn
+
+from model.nn.rows import on_rows
 
 
 class MLP(nn.Sequential):
@@ -32,27 +33,11 @@ class MLP(nn.Sequential):
         return on_rows(super().forward, x)
 
     def after_first(self, h: Tensor) -> Tensor:
-        """The layers after the first Linear, on its output h (for a first layer computed another way)."""
-
-        def rest(r: Tensor) -> Tensor:
-            for layer in list(self)[1:]:
-                r = layer(r)
-            return r
-
-        return on_rows(rest, h)
-
-
-def on_rows(fn: Callable[[Tensor], Tensor], x: Tensor) -> Tensor:
-    """fn applied to x (..., C) flattened to one (N, C) matrix of rows, the result unflattened (fn maps rows to
-    rows). The same values; in an exported graph every Linear of fn is then a 2-D MatMul + Add, which the
-    simplifier fuses into one Gemm: on a rank >= 3 input the bias is a second pass over the result (+8 % at 64
-    agents for the refiner's pair MLPs, whose rows are the K x A x A trajectory pairs)."""
-    if x.dim() <= 2:
-        return fn(x)
-    out = fn(x.reshape(-1, x.shape[-1]))
-    # the leading sizes as a tensor (an ONNX Shape): Python ints from x.shape can be traced as constants
-    shape = torch.cat([torch._shape_as_tensor(x)[:-1], torch._shape_as_tensor(out)[-1:]])
-    return torch._reshape_from_tensor(out, shape)
+        """The layers after the first Linear on its output h (..., dims[1]) -> (..., dims[-1]), for a first layer
+        computed another way; call it on rows (`on_rows`) as forward does."""
+        for layer in list(self)[1:]:
+            h = layer(h)
+        return h
 
 
 class FourierEmbedding(nn.Module):
@@ -72,7 +57,7 @@ class FourierEmbedding(nn.Module):
         self.register_buffer("freqs", freqs, persistent=False)
         # kron(I_C, freqs): x @ spread = every coordinate times every frequency, coordinate-major (exact: one
         # non-zero product per output)
-        spread = torch.kron(torch.eye(in_features), freqs.unsqueeze(0)) if in_features else None
+        spread = torch.kron(torch.eye(in_features, dtype=freqs.dtype), freqs.unsqueeze(0)) if in_features else None
         self.register_buffer("spread", spread, persistent=False)
         self.max_period = max_period
 
@@ -82,7 +67,7 @@ class FourierEmbedding(nn.Module):
         return 1 + 2 * int(self.freqs.shape[0])
 
     def forward(self, x: Tensor) -> Tensor:
-        """(..., C) -> (..., C * expansion)."""
+        """(..., C) -> (..., C * expansion): the features' definition (`linear` computes a Linear of them)."""
         phase = x.unsqueeze(-1) * self.freqs
         feats = torch.cat([x.unsqueeze(-1) / self.max_period, torch.sin(phase), torch.cos(phase)], -1)
         return feats.flatten(-2)
@@ -96,9 +81,11 @@ class FourierEmbedding(nn.Module):
         layer(self(x)), summed in another order (about 0.1 ms less per 10-agent refiner inference)."""
         if self.spread is None or self.spread.shape[0] != x.shape[-1]:
             raise ValueError(f"FourierEmbedding.linear needs in_features={x.shape[-1]} at construction")
+        if layer.in_features != x.shape[-1] * self.expansion:
+            raise ValueError(f"layer reads {layer.in_features} features, not {x.shape[-1]} x {self.expansion}")
         n = int(self.freqs.shape[0])
         w = layer.weight.unflatten(1, (-1, self.expansion))  # (out, C, 1 + 2 n), columns of self(x) per coordinate
+        # exact in float32 (one non-zero product per phase); TF32 or autocast would round x here, ~0.1 rad at 150 m
         phase = x @ self.spread  # (..., C * n)
-        out = x @ (w[..., 0] / self.max_period).T
-        out = out + torch.sin(phase) @ w[..., 1 : 1 + n].flatten(1).T + torch.cos(phase) @ w[..., 1 + n :].flatten(1).T
-        return out if layer.bias is None else out + layer.bias
+        out = nn.functional.linear(x, w[..., 0] / self.max_period, layer.bias)  # a Gemm on rows
+        return out + torch.sin(phase) @ w[..., 1 : 1 + n].flatten(1).T + torch.cos(phase) @ w[..., 1 + n :].flatten(1).T

@@ -26,6 +26,7 @@ from torch import Tensor, nn
 from model.nn.attention import EdgeBiasSelfAttention, NeighbourAttention
 from model.nn.embedding import MLP, FourierEmbedding
 from model.nn.geometry import rotate, rotate_inv, rotation, safe_norm
+from model.nn.rows import on_rows
 from model.refiner import topology as topo
 from model.refiner.config import RefinerConfig, refiner_config_from_dict
 from model.refiner.context import SceneContext
@@ -123,7 +124,8 @@ class SRefiner(nn.Module):
         table = topo.lane_table(lanes, lane_attr, lane_mask, pad)
         rot_y = rot[:, :, None, None]  # (B, A, 1, 1, 2, 2)
         y = rotate_inv(modes - origin[:, :, None, None], rot_y).flatten(-2)  # local frame, (B, A, K, T * 2)
-        feat = self.traj_enc.after_first(self.pe.linear(y, self.traj_enc[0]))  # traj_enc(pe(y)), (B, A, K, D)
+        enc = self.traj_enc
+        feat = on_rows(lambda r: enc.after_first(self.pe.linear(r, enc[0])), y)  # traj_enc(pe(y)), (B, A, K, D)
         if self.context is not None and self.fuse is not None:
             ctx = self.context(hist_xy, hist_mask, pose, agent_mask, table)
             feat = self.fuse(torch.cat([feat, ctx.unsqueeze(2).expand_as(feat)], -1))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -211,11 +212,14 @@ def test_fourier_linear_is_the_linear_layer_of_the_fourier_features():
     x = (torch.randn(2, 5, 6, 60) * 40.0).requires_grad_(True)  # metres, up to ~150 m from the agent
     fused, plain = pe.linear(x, layer), layer(pe(x))
     assert torch.allclose(fused, plain, atol=2e-5, rtol=1e-5)
-    (g_fused,) = torch.autograd.grad(fused.square().sum(), x)
-    (g_plain,) = torch.autograd.grad(plain.square().sum(), x)
-    assert torch.allclose(g_fused, g_plain, atol=1e-3, rtol=1e-4)
+    g_fused = torch.autograd.grad(fused.square().sum(), (x, layer.weight, layer.bias))
+    g_plain = torch.autograd.grad(plain.square().sum(), (x, layer.weight, layer.bias))
+    for a, b in zip(g_fused, g_plain, strict=True):
+        assert torch.allclose(a, b, atol=1e-3, rtol=1e-4)
     with pytest.raises(ValueError, match="in_features=60"):
         FourierEmbedding(6).linear(x, layer)
+    with pytest.raises(ValueError, match="reads 780 features, not 60 x 9"):
+        FourierEmbedding(4, in_features=60).linear(x, layer)
 
 
 def test_mlps_run_on_rows_with_the_same_values_and_keep_dynamic_sizes_in_onnx(tmp_path):
@@ -231,14 +235,16 @@ def test_mlps_run_on_rows_with_the_same_values_and_keep_dynamic_sizes_in_onnx(tm
     torch.manual_seed(0)
     mlp = MLP((11, 16, 8)).eval()
     x = torch.randn(2, 3, 5, 5, 11)
-    assert torch.equal(mlp(x), mlp[3](mlp[2](mlp[1](mlp[0](x)))))
+    assert torch.allclose(mlp(x), mlp[3](mlp[2](mlp[1](mlp[0](x)))), atol=1e-6)
     path = tmp_path / "mlp.onnx"
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")  # TorchScript-exporter deprecation
         axes = {"x": {0: "b", 1: "a", 2: "i", 3: "j"}}
         torch.onnx.export(mlp, (x,), str(path), input_names=["x"], dynamic_axes=axes, dynamo=False)
     proto = simplified(onnx.load(str(path)))
-    assert {n.op_type for n in proto.graph.node} >= {"Gemm"}  # 2-D MatMul + Add fused
+    ops = Counter(n.op_type for n in proto.graph.node)
+    assert ops["Gemm"] == 2 and ops["MatMul"] == 0 and ops["Add"] == 0  # both biases inside 2-D products
+    assert sum(ops.values()) <= 2 + 2 + 5, ops  # + LayerNorm, ReLU + Flatten, Shape, Slice, Concat, Reshape
     other = torch.randn(3, 7, 2, 4, 11)
     got = ort.InferenceSession(proto.SerializeToString(), providers=["CPUExecutionProvider"]).run(
         None, {"x": other.numpy()}

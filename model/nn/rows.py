@@ -1,0 +1,25 @@
+"""Row-wise application of a function to the last axis of a tensor, shaped for onnxruntime."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import Tensor
+
+
+def on_rows(fn: Callable[[Tensor], Tensor], x: Tensor) -> Tensor:
+    """fn applied to x (..., C) flattened to one (N, C) matrix of rows, the result reshaped to (..., C').
+
+    fn must map rows to rows (Linear, LayerNorm, ReLU, MLPs). The same values as fn(x); in an exported graph
+    every Linear of fn is then a 2-D MatMul + Add, which the simplifier fuses into one Gemm, where on a rank >= 3
+    input the bias is a second pass over the result (8 % of the refiner's time at 64 agents, whose pair MLPs
+    have K x A x A rows). Exported as one Flatten, then Shape, Slice, Concat and Reshape for the leading sizes,
+    which are read as a tensor: Python ints from x.shape can be traced as constants. Needs the TorchScript
+    exporter (the one `model.export` uses).
+    """
+    if x.dim() <= 2:
+        return fn(x)
+    out = fn(x.flatten(0, -2))
+    shape = torch.cat([torch._shape_as_tensor(x)[:-1], torch._shape_as_tensor(out)[-1:]])
+    return torch._reshape_from_tensor(out, shape)
