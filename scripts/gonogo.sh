@@ -33,12 +33,16 @@
 #      per-mode embeddings, on its in-sample modes (compare with j)
 #   s: (j) with the Laplace scale also predicted per sample, as the official code does (scale_head=true: log b =
 #      the per-step log_scale + an MLP of each iteration's trajectory token, zero-initialised; training only)
+#   t: (j) with 3 temporal segments per iteration (segments=3, as the official code's seg_num: each 10-step piece
+#      gets its own topology, attention stage and deltas; ~2x the training time of j)
+#   u: (j) with 2 temporal segments (segments=2)
+#   v: (j) with 2 T-T/T-L layers per iteration (layers_per_iter=2; row h measured it with the Huber loss)
 # Every row pins its loss (the shipped configuration's loss changed to laplace in 0.4.0; rows a-i: Huber).
 # (The shipped recipe, model/configs/refiner.json, trains on all training scenes and mixes the two inputs.)
-# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r|s [CPU]   (each run is resumable: the same command continues it)
+# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r|s|t|u|v [CPU]   (each run is resumable: the same command continues it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r|s}
+row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r|s|t|u|v}
 cpu=${2:-0}
 huber=(--set loss=huber --set loss_scale=false)
 pinned=(--set topology=full --set lane_topk=8 --set tt_attention=edge_keys --set iters=3 "${huber[@]}")
@@ -66,6 +70,9 @@ case $row in
   q) name=q_laplace_dropout0_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set dropout=0) ;;
   r) name=r_laplace_embed_insample; pred=.cache/predictions/baseline_emb; net=("${laplace[@]}" --set mode_embed_dim=128) ;;
   s) name=s_laplace_sample_scale_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set scale_head=true) ;;
+  t) name=t_laplace_segments3_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set segments=3) ;;
+  u) name=u_laplace_segments2_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set segments=2) ;;
+  v) name=v_laplace_2layers_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set layers_per_iter=2) ;;
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \

@@ -69,6 +69,11 @@ class RefinerConfig:
     # mode, step) = log_scale[t] + an MLP of that iteration's trajectory token (zero-initialised, so training starts
     # at the per-step scale). Training only: `forward(..., with_scale=True)`; exported graphs never compute it.
     scale_head: bool = False
+    # Temporal segments S per iteration (the official code's seg_num, 4 segments of 15 steps on AV2): the horizon
+    # is cut into S equal pieces, and per iteration each piece gets its own topology (t_ij and t_ik searched within
+    # it, its velocities and accelerations), its own attention stage and the deltas of its own steps, from tokens
+    # that carry over from piece to piece. 1 = the whole horizon at once (the paper); S costs ~S x the attention.
+    segments: int = 1
     modes: int = io_spec.NUM_MODES
     fut_steps: int = io_spec.FUT_STEPS
     lane_points: int = io_spec.LANE_POINTS
@@ -92,6 +97,8 @@ class RefinerConfig:
             raise ValueError(f"tt_attention must be one of {TT_ATTENTIONS}, got {self.tt_attention!r}")
         if self.layers_per_iter < 1:
             raise ValueError(f"layers_per_iter must be >= 1, got {self.layers_per_iter}")
+        if self.segments < 1 or self.fut_steps % self.segments:
+            raise ValueError(f"segments must divide the {self.fut_steps} future steps, got {self.segments}")
 
 
 @dataclass(frozen=True)

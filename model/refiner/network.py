@@ -76,13 +76,15 @@ class SRefiner(nn.Module):
         self.tl_lambda = MLP((topo.TL_FEATURES, d, d)) if self._tl_soft else None
         self.tl_phi = MLP((d, d, d, d))
         self.mode_edge = MLP((3, d, d)) if cfg.mode_attention else None
-        n_stages = 1 if cfg.shared_iterations else cfg.iters
+        n_stages = (1 if cfg.shared_iterations else cfg.iters) * cfg.segments  # [iteration][segment]
         self.stages = nn.ModuleList(_Stage(cfg) for _ in range(n_stages))
         self.iter_embed = nn.Parameter(torch.zeros(cfg.iters, d))
+        self.segment_embed = nn.Parameter(torch.zeros(cfg.segments, d)) if cfg.segments > 1 else None
         # log b of the Laplace training loss per future step and coordinate (cfg.loss_scale); unused by forward
         self.log_scale = nn.Parameter(torch.zeros(t, 2)) if cfg.loss_scale else None
-        self.scale_head = MLP((d, d, t)) if cfg.scale_head else None  # per-sample log b offset, training only
-        self.head = MLP((d, 2 * d, t * 2))
+        piece = t // cfg.segments  # steps per segment
+        self.scale_head = MLP((d, d, piece)) if cfg.scale_head else None  # per-sample log b offset, training only
+        self.head = MLP((d, 2 * d, piece * 2))  # one segment's local-frame deltas
         with torch.no_grad():  # start close to the identity refinement: small, smooth first deltas
             self.head[-1].weight.mul_(0.1)
             self.head[-1].bias.zero_()
@@ -134,7 +136,7 @@ class SRefiner(nn.Module):
                 raise ValueError("this refiner reads the forecaster's mode embeddings: pass mode_embed")
             feat = feat + self.embed_in(mode_embed)
         pose_edge = topo.relative_pose(origin, rot) if not self._tt_soft else None
-        keys: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
+        keys: list[tuple[Tensor, Tensor, Tensor, Tensor]] | None = None  # per segment
         outs, scales = [], []
         if with_scale and self.scale_head is None:
             raise ValueError("with_scale needs a network built with scale_head=true")
@@ -142,34 +144,54 @@ class SRefiner(nn.Module):
         def scene_frame(y_local: Tensor) -> Tensor:
             return rotate(y_local.unflatten(-1, (cfg.fut_steps, 2)), rot_y) + origin[:, :, None, None]
 
+        segs = cfg.segments
         for it in range(cfg.iters):
             if keys is None or cfg.topology != "full_static":
                 y_scene = modes if it == 0 else scene_frame(y)
                 src = y_scene.detach() if cfg.detach_topology else y_scene
-                keys = self._topology(src, origin, rot, table, agent_mask, pose_edge)
-            stage = self.stages[0 if cfg.shared_iterations else it]
-            feat = self._attend(stage, feat, *keys, self._mode_keys(y))
-            token = feat + self.iter_embed[it]
-            y = y + self.head(token)  # local-frame deltas, (B, A, K, T * 2)
+                keys = [
+                    self._topology(kin, origin, rot, table, agent_mask, pose_edge) for kin in self._pieces(src, origin)
+                ]
+            deltas, seg_scales = [], []
+            for s in range(segs):  # the tokens carry over; a segment does not see the deltas of the ones before it
+                stage = self.stages[(0 if cfg.shared_iterations else it) * segs + s]
+                feat = self._attend(stage, feat, *keys[s], self._mode_keys(y))
+                token = feat + self.iter_embed[it]
+                if self.segment_embed is not None:
+                    token = token + self.segment_embed[s]
+                deltas.append(self.head(token))  # local-frame deltas of segment s, (B, A, K, T / S * 2)
+                if with_scale and self.scale_head is not None:
+                    seg_scales.append(self.scale_head(token))
+            y = y + (deltas[0] if segs == 1 else torch.cat(deltas, -1))  # (B, A, K, T * 2)
             if not final_only or it == cfg.iters - 1:
                 outs.append(scene_frame(y))
-            if with_scale and self.scale_head is not None:
-                scales.append(self.scale_head(token))
+            if seg_scales:
+                scales.append(seg_scales[0] if segs == 1 else torch.cat(seg_scales, -1))
         return (torch.stack(outs), torch.stack(scales)) if with_scale else torch.stack(outs)
+
+    def _pieces(self, y_scene: Tensor, origin: Tensor) -> list[Tensor]:
+        """Kinematics (`topology.kinematics`, (B, A, K, T, 6)) of the whole horizon, cut into the segments' steps."""
+        cfg = self.cfg
+        kin = topo.kinematics(y_scene, origin, cfg.dt)  # shared by T-T and T-L
+        if cfg.segments == 1:
+            return [kin]
+        n = cfg.fut_steps // cfg.segments
+        return [kin[..., s * n : (s + 1) * n, :] for s in range(cfg.segments)]
 
     def _topology(
         self,
-        y_scene: Tensor,
+        kin: Tensor,
         origin: Tensor,
         rot: Tensor,
         lanes: topo.Lanes,
         agent_mask: Tensor,
         pose_edge: Tensor | None,
     ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        """Keys and masks: tt_edge (B, K, A, A, D), tt_mask (B, K, A, A), tl_kv (B, A, K, M, D), tl_mask."""
+        """Keys and masks of one segment (kin: its (B, A, K, T', 6) kinematics, `_pieces`): tt_edge (B, K, A, A, D),
+        tt_mask (B, K, A, A), tl_kv (B, A, K, M, D), tl_mask."""
         cfg = self.cfg
         with torch.set_grad_enabled(torch.is_grad_enabled() and not cfg.detach_topology):
-            tt, tt_mask, tl = self._geometry(y_scene, origin, rot, lanes, agent_mask)
+            tt, tt_mask, tl = self._geometry(kin, origin, rot, lanes, agent_mask)
         if pose_edge is None:
             tt_edge = self.tt_phi(tt.feat)
         else:
@@ -182,19 +204,19 @@ class SRefiner(nn.Module):
 
     def _geometry(
         self,
-        y_scene: Tensor,
+        kin: Tensor,
         origin: Tensor,
         rot: Tensor,
         lanes: topo.Lanes,
         agent_mask: Tensor,
     ) -> tuple[topo.TrajTrajTopology, Tensor, topo.TrajLaneTopology]:
-        """Parameter-free topology: T-T features and mask, T-L features of the gathered lanes."""
+        """Parameter-free topology of kin (B, A, K, T', 6): T-T features and mask, T-L features of the gathered
+        lanes."""
         cfg = self.cfg
-        kin = topo.kinematics(y_scene, origin, cfg.dt)  # shared by T-T and T-L
         tt = topo.traj_traj(kin, rot)
         valid = agent_mask[:, None, :, None] & agent_mask[:, None, None, :]  # (B, 1, A, A)
         if cfg.topology == "braid":
-            tt_mask = valid & topo.braid_mask(y_scene, cfg.braid_eps)
+            tt_mask = valid & topo.braid_mask(kin[..., :2], cfg.braid_eps)
         else:
             tt_mask = valid & (tt.dist <= cfg.tt_radius)
         tl = topo.traj_lane(kin, origin, rot, lanes, cfg.lane_topk, cfg.preselect_stride, cfg.tl_search_stride)

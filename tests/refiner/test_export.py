@@ -18,18 +18,27 @@ NAMES_IN = [t.name for t in io_spec.REFINER_CONTRACT.inputs]
 NAMES_OUT = [t.name for t in io_spec.REFINER_CONTRACT.outputs]
 
 
-@pytest.fixture(scope="module", params=[("full", "edge_keys"), ("braid", "edge_keys"), ("full_static", "edge_bias")])
+@pytest.fixture(
+    scope="module",
+    params=[
+        ("full", "edge_keys", 1),
+        ("braid", "edge_keys", 1),
+        ("full_static", "edge_bias", 1),
+        ("full", "edge_bias", 3),
+    ],
+)
 def exported(request, tmp_path_factory, real_scenes, inputs_of):
     torch.manual_seed(0)
-    topology, tt_attention = request.param
+    topology, tt_attention, segments = request.param
     cfg = RefinerConfig(
         topology=topology,
         context=True,
         heads=8,
-        layers_per_iter=2,
+        layers_per_iter=2 if segments == 1 else 1,
         shared_iterations=False,
         tt_attention=tt_attention,
         lane_topk=4 if tt_attention == "edge_bias" else 8,
+        segments=segments,
     )
     wrapper = ExportWrapper(SRefiner(cfg)).eval()
     x = inputs_of(real_scenes[:2])

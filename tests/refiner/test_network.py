@@ -251,3 +251,52 @@ def test_mlps_run_on_rows_with_the_same_values_and_keep_dynamic_sizes_in_onnx(tm
     )[0]
     assert got.shape == (3, 7, 2, 4, 8)
     assert np.abs(got - mlp(other).detach().numpy()).max() < 1e-5
+
+
+def test_segments_refine_piecewise_with_padding_invariance_equivariance_and_gradients(real_inputs):
+    """segments=3: per iteration three stages, each on the topology of its 10 steps and writing their deltas."""
+    torch.manual_seed(0)
+    cfg = RefinerConfig(
+        topology="full",
+        context=True,
+        tt_attention="edge_bias",
+        segments=3,
+        shared_iterations=False,
+        loss_scale=True,
+        scale_head=True,
+        dropout=0.0,
+    )
+    model = SRefiner(cfg).eval()
+    assert len(model.stages) == cfg.iters * 3 and model.head[-1].out_features == 10 * 2
+    x = real_inputs
+    b, a, k, t, _ = x["modes"].shape
+    with torch.no_grad():
+        out, scales = model(*model_args(x), with_scale=True)
+        padded = model(*model_args(_pad(x, agents=4, lanes=7)))
+    assert out.shape == (cfg.iters, b, a, k, t, 2) and scales.shape == (cfg.iters, b, a, k, t)
+    m = x["agent_mask"]
+    torch.testing.assert_close(padded[:, :, :a][:, m], out[:, m], atol=1e-5, rtol=0)
+    phi, shift = 1.1, torch.tensor([37.0, -21.0])
+    move = lambda p: rotate(p, rotation(torch.tensor(phi))) + shift  # noqa: E731
+    moved = {**x, "modes": move(x["modes"]), "lanes": move(x["lanes"]), "hist_xy": move(x["hist_xy"])}
+    moved["pose"] = torch.cat([move(x["pose"][..., :2]), x["pose"][..., 2:] + phi], -1)
+    with torch.no_grad():
+        got = model(*model_args(moved))[-1]
+    torch.testing.assert_close(got[m], move(out[-1])[m], atol=1e-4, rtol=0)
+    model.train()
+    out, scales = model(*model_args(x), with_scale=True)
+    log_scale = model.log_scale
+    assert log_scale is not None
+    refinement_loss(
+        out, x["fut_xy"], x["fut_mask"], x["agent_mask"], x["scored"], log_scale=log_scale, sample_log_scale=scales
+    ).backward()
+    unused = {n for n, p in model.named_parameters() if p.grad is None or not p.grad.abs().sum() > 0}
+    # every stage of every (iteration, segment) and the segment embedding learn; the scale head's last layer
+    # starts at zero, so only it gets a gradient on the first step
+    assert unused == {f"scale_head.{i}.{w}" for i in (0, 1) for w in ("weight", "bias")}, unused
+
+
+def test_segments_must_divide_the_horizon():
+    with pytest.raises(ValueError, match="segments must divide the 30 future steps"):
+        RefinerConfig(segments=7)
+    assert RefinerConfig(segments=5).segments == 5
