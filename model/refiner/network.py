@@ -162,11 +162,11 @@ class SRefiner(nn.Module):
                 deltas.append(self.head(token))  # local-frame deltas of segment s, (B, A, K, T / S * 2)
                 if with_scale and self.scale_head is not None:
                     seg_scales.append(self.scale_head(token))
-            y = y + (deltas[0] if segs == 1 else torch.cat(deltas, -1))  # (B, A, K, T * 2)
+            y = y + _joined(deltas)  # (B, A, K, T * 2)
             if not final_only or it == cfg.iters - 1:
                 outs.append(scene_frame(y))
             if seg_scales:
-                scales.append(seg_scales[0] if segs == 1 else torch.cat(seg_scales, -1))
+                scales.append(_joined(seg_scales))
         return (torch.stack(outs), torch.stack(scales)) if with_scale else torch.stack(outs)
 
     def _pieces(self, y_scene: Tensor, origin: Tensor) -> list[Tensor]:
@@ -253,6 +253,11 @@ class SRefiner(nn.Module):
                 f = stage.tm[i](f, f.unsqueeze(2) + mode_edge, every)  # keys F_k' + phi(Y_k' - Y_k)
             feat = tl(f, tl_kv, tl_mask)
         return feat
+
+
+def _joined(parts: list[Tensor]) -> Tensor:
+    """The segments' per-step outputs side by side on the last axis (one segment: itself, no Concat node)."""
+    return parts[0] if len(parts) == 1 else torch.cat(parts, -1)
 
 
 class ExportWrapper(nn.Module):
