@@ -102,6 +102,29 @@ def decays(name: str, p: nn.Parameter) -> bool:
     return p.dim() >= 2 and "iter_embed" not in name and "log_scale" not in name
 
 
+ADDABLE_MODULES = ("embed_in",)  # may be absent from an init checkpoint; then they start as a zero residual
+
+
+def load_init_weights(net: SRefiner, state: dict[str, torch.Tensor]) -> None:
+    """Load a refiner checkpoint's weights into `net`. A module of ADDABLE_MODULES that the checkpoint lacks
+    (a context-only refiner fine-tuned into the embedding-aware `Predict` variant) keeps its init with its last
+    layer zeroed, so the network starts as exactly the checkpoint's refiner; any other difference is an error."""
+    try:
+        missing, unexpected = net.load_state_dict(state, strict=False)
+    except RuntimeError as e:  # shape mismatches
+        raise ValueError(f"init_checkpoint does not fit this network: {e}") from e
+    added = {k.split(".")[0] for k in missing}
+    if unexpected or not added <= set(ADDABLE_MODULES):
+        raise ValueError(
+            f"init_checkpoint does not fit this network: missing {sorted(missing)}, unexpected {sorted(unexpected)}"
+        )
+    with torch.no_grad():
+        for name in added:
+            last = getattr(net, name)[-1]
+            last.weight.zero_()
+            last.bias.zero_()
+
+
 class RefinerTask:
     """The refiner's part of a training run (`model.harness.Task`): network, batches, loss, validation."""
 
@@ -118,7 +141,7 @@ class RefinerTask:
         self.lineage: list[dict[str, Any]] = []
         if cfg.init_checkpoint:
             init = load_checkpoint(cfg.init_checkpoint, device)
-            self.net.load_state_dict(init["state_dict"])
+            load_init_weights(self.net, init["state_dict"])
             self.lineage = lineage_of(init)
 
     def network_config(self) -> dict[str, Any]:

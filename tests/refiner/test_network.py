@@ -176,6 +176,26 @@ def test_embedding_aware_refiner_reads_the_mode_embeddings(real_inputs):
         model(*model_args(x))
 
 
+def test_a_context_refiner_warm_starts_the_embedding_aware_variant_exactly(real_inputs):
+    """init_checkpoint from a refiner without embeddings: the new input starts as a zero residual."""
+    from model.refiner.train import load_init_weights
+
+    base = _model(context=True)
+    x = real_inputs
+    b, a, k = x["modes"].shape[:3]
+    emb = torch.randn(b, a, k, 16, generator=torch.Generator().manual_seed(0))
+    variant = _model(context=True, mode_embed_dim=16)
+    load_init_weights(variant, base.state_dict())
+    with torch.no_grad():
+        want, got = base(*model_args(x))[-1], variant(*model_args(x), mode_embed=emb)[-1]
+    torch.testing.assert_close(got, want, rtol=0, atol=0)
+    assert any(p.abs().sum() > 0 for p in variant.embed_in.parameters())  # only its last layer is zeroed
+    with pytest.raises(ValueError, match="does not fit"):
+        load_init_weights(_model(context=True, dim=32), base.state_dict())
+    with pytest.raises(ValueError, match="unexpected"):
+        load_init_weights(base, variant.state_dict())
+
+
 def test_embedding_aware_training_refuses_modes_without_embeddings():
     from model.refiner.config import TrainConfig
 

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import json
+import os
 import signal
 import subprocess
+import sys
 import time
+import warnings
+from pathlib import Path
 
 import grpc
 from grpc_health.v1 import health_pb2, health_pb2_grpc
@@ -58,38 +63,41 @@ def test_sigterm_drains_admitted_requests(model_dir):
         stop_subprocess(proc)
 
 
+CLIENTS = Path(__file__).with_name("drain_clients.py")
+
+
+def _drain_codes(model_dir) -> tuple[list[str], int]:  # noqa: ANN001
+    """Start a server, run the client process across its SIGTERM: (every call's code, the client's exit code)."""
+    metrics_port = free_port()
+    proc, port = _start(model_dir, metrics_port)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(CLIENTS.parent), str(CLIENTS.parents[1])]))
+    try:
+        clients = subprocess.Popen(
+            [sys.executable, str(CLIENTS), str(port), "3.5", "4"], stdout=subprocess.PIPE, text=True, env=env
+        )
+        try:
+            assert clients.stdout is not None and clients.stdout.readline().strip() == "started"
+            time.sleep(1.0)
+            proc.send_signal(signal.SIGTERM)
+            out, _ = clients.communicate(timeout=30)
+        finally:
+            clients.kill()
+        assert proc.wait(timeout=15) == 0
+    finally:
+        stop_subprocess(proc)
+    return (json.loads(out) if clients.returncode == 0 else []), clients.returncode
+
+
 def test_requests_during_the_drain_get_unavailable_never_cancelled(model_dir):
     """A steady stream of calls across SIGTERM from clients with the shipped channel config (client-side health
     checking): each call is answered OK (admitted before the drain) or UNAVAILABLE (the client saw readiness go
-    NOT_SERVING, or the server refused it); none is CANCELLED, which retry policies would not retry."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    metrics_port = free_port()
-    proc, port = _start(model_dir, metrics_port)
-    codes: list[str] = []
-    req = pb.RefineRequest(scenes=[synthetic_scene("d", agents=8)])
-
-    def client(stop_at: float) -> None:
-        with grpc.insecure_channel(f"127.0.0.1:{port}", channel_options(balanced=True)) as ch:
-            stub = pb_grpc.RefinerServiceStub(ch)
-            while time.monotonic() < stop_at:
-                try:
-                    stub.Refine(req, timeout=5)
-                    codes.append("OK")
-                except grpc.RpcError as e:
-                    codes.append(e.code().name)
-                    time.sleep(0.01)
-
-    try:
-        stop_at = time.monotonic() + 3.5
-        with ThreadPoolExecutor(4) as pool:
-            jobs = [pool.submit(client, stop_at) for _ in range(4)]
-            time.sleep(1.0)
-            proc.send_signal(signal.SIGTERM)
-            for j in jobs:
-                j.result()
-        assert proc.wait(timeout=15) == 0
-        assert set(codes) <= {"OK", "UNAVAILABLE"}, sorted(set(codes))
-        assert codes.count("OK") > 10 and codes.count("UNAVAILABLE") > 10
-    finally:
-        stop_subprocess(proc)
+    NOT_SERVING, or the server refused it); none is CANCELLED, which retry policies would not retry.
+    The clients run in a child process: if grpcio's client crashes there (killed by a signal: a client-library
+    fault, not the server's), the run is repeated once with a fresh server; a second crash fails."""
+    codes, rc = _drain_codes(model_dir)
+    if rc < 0:
+        warnings.warn(f"the client process died of signal {-rc}; repeating once", stacklevel=1)
+        codes, rc = _drain_codes(model_dir)
+    assert rc == 0, f"client process exit code {rc}"
+    assert set(codes) <= {"OK", "UNAVAILABLE"}, sorted(set(codes))
+    assert codes.count("OK") > 10 and codes.count("UNAVAILABLE") > 10
