@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import Counter
 
@@ -73,18 +74,24 @@ def test_padded_agents_and_lanes_do_not_change_real_outputs(real_inputs, topolog
 def test_rotating_and_translating_the_scene_rotates_and_translates_the_result(
     real_inputs, topology, context, tt_attention
 ):
-    model = _model(topology, context=context, tt_attention=tt_attention)
-    x = real_inputs
-    phi, shift = 1.1, torch.tensor([37.0, -21.0])
-    r = rotation(torch.tensor(phi))
-    moved = dict(x)
+    assert _equivariance_error(_model(topology, context=context, tt_attention=tt_attention), real_inputs) < 1e-9
+
+
+def _equivariance_error(model: SRefiner, x: dict[str, torch.Tensor]) -> float:
+    """Max |refine(move(scene)) - move(refine(scene))| over real agents (metres) for a rotation + translation,
+    in float64: equivariance is exact up to rounding, and float32 rounding (which differs between CPUs' kernels)
+    can flip a near-tie of the topology's argmins and move an output by a few 0.1 mm."""
+    model = copy.deepcopy(model).double().eval()
+    x = {k: v.double() if v.is_floating_point() else v for k, v in x.items()}
+    phi, shift = 1.1, torch.tensor([37.0, -21.0], dtype=torch.float64)
+    r = rotation(torch.tensor(phi, dtype=torch.float64))
     move = lambda p: rotate(p, r) + shift  # noqa: E731
-    moved["modes"], moved["lanes"], moved["hist_xy"] = move(x["modes"]), move(x["lanes"]), move(x["hist_xy"])
+    moved = {**x, "modes": move(x["modes"]), "lanes": move(x["lanes"]), "hist_xy": move(x["hist_xy"])}
     moved["pose"] = torch.cat([move(x["pose"][..., :2]), x["pose"][..., 2:] + phi], -1)
     with torch.no_grad():
         ref, got = model(*model_args(x))[-1], model(*model_args(moved))[-1]
     m = x["agent_mask"]
-    torch.testing.assert_close(got[m], move(ref)[m], atol=1e-4, rtol=0)
+    return float((got[m] - move(ref)[m]).abs().max())
 
 
 @pytest.mark.parametrize(
@@ -296,13 +303,7 @@ def test_segments_refine_piecewise_with_padding_invariance_equivariance_and_grad
     assert out.shape == (cfg.iters, b, a, k, t, 2) and scales.shape == (cfg.iters, b, a, k, t)
     m = x["agent_mask"]
     torch.testing.assert_close(padded[:, :, :a][:, m], out[:, m], atol=1e-5, rtol=0)
-    phi, shift = 1.1, torch.tensor([37.0, -21.0])
-    move = lambda p: rotate(p, rotation(torch.tensor(phi))) + shift  # noqa: E731
-    moved = {**x, "modes": move(x["modes"]), "lanes": move(x["lanes"]), "hist_xy": move(x["hist_xy"])}
-    moved["pose"] = torch.cat([move(x["pose"][..., :2]), x["pose"][..., 2:] + phi], -1)
-    with torch.no_grad():
-        got = model(*model_args(moved))[-1]
-    torch.testing.assert_close(got[m], move(out[-1])[m], atol=1e-4, rtol=0)
+    assert _equivariance_error(model, x) < 1e-9
     model.train()
     out, scales = model(*model_args(x), with_scale=True)
     log_scale = model.log_scale

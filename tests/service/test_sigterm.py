@@ -49,8 +49,14 @@ def test_sigterm_drains_admitted_requests(model_dir):
         # >=: a request finishing between the two gauge reads may be counted in both (in flight, then OK)
         assert _admitted(metrics_port) >= len(futures)
         proc.send_signal(signal.SIGTERM)
-        time.sleep(0.1)
-        status = health.Check(health_pb2.HealthCheckRequest(service=""), timeout=5).status
+        # readiness flips when the server's event loop handles the signal: on a loaded 2-core host that loop may
+        # be busy answering for a while, so poll (2 s at most) instead of assuming it happens within 0.1 s
+        flip_by = time.monotonic() + 2.0
+        while True:
+            status = health.Check(health_pb2.HealthCheckRequest(service=""), timeout=5).status
+            if status == health_pb2.HealthCheckResponse.NOT_SERVING or time.monotonic() > flip_by:
+                break
+            time.sleep(0.01)
         assert status == health_pb2.HealthCheckResponse.NOT_SERVING
         # every request was admitted before SIGTERM, so every one is answered
         answers = [f.result() for f in futures]
