@@ -51,13 +51,11 @@ def test_sigterm_drains_admitted_requests(model_dir):
         proc.send_signal(signal.SIGTERM)
         # readiness flips when the server's event loop handles the signal: on a loaded 2-core host that loop may
         # be busy answering for a while, so poll (2 s at most) instead of assuming it happens within 0.1 s
-        flip_by = time.monotonic() + 2.0
-        while True:
-            status = health.Check(health_pb2.HealthCheckRequest(service=""), timeout=5).status
-            if status == health_pb2.HealthCheckResponse.NOT_SERVING or time.monotonic() > flip_by:
-                break
+        flip_by, not_serving = time.monotonic() + 2.0, health_pb2.HealthCheckResponse.NOT_SERVING
+        check = health_pb2.HealthCheckRequest(service="")
+        while (status := health.Check(check, timeout=5).status) != not_serving and time.monotonic() < flip_by:
             time.sleep(0.01)
-        assert status == health_pb2.HealthCheckResponse.NOT_SERVING
+        assert status == not_serving
         # every request was admitted before SIGTERM, so every one is answered
         answers = [f.result() for f in futures]
         assert all(r.results[i].status.code == 0 for r in answers for i in range(4))
