@@ -37,12 +37,17 @@
 #      gets its own topology, attention stage and deltas; ~2x the training time of j)
 #   u: (j) with 2 temporal segments (segments=2)
 #   v: (j) with 2 T-T/T-L layers per iteration (layers_per_iter=2; row h measured it with the Huber loss)
+#   w: (j) plus the loss of every agent's own best mode (marginal_weight=1: one winner per agent as well as the
+#      joint winner per scene, so every agent's best trajectory gets a gradient, not only those of the best world)
+#   x: (w) with attention over each agent's own K modes (mode_attention: a mode can read the agent's others)
+#   y: (j) with the deltas in each step's direction of travel along the input mode (delta_frame=path: along-track
+#      and cross-track outputs; most of the remaining end-point error is along the track)
 # Every row pins its loss (the shipped configuration's loss changed to laplace in 0.4.0; rows a-i: Huber).
 # (The shipped recipe, model/configs/refiner.json, trains on all training scenes and mixes the two inputs.)
-# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r|s|t|u|v [CPU]   (each run is resumable: the same command continues it)
+# Usage: scripts/gonogo.sh a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r|s|t|u|v|w|x|y [CPU]   (each run is resumable: the same command continues it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r|s|t|u|v}
+row=${1:?row a|b|c|d|e|f|g|h|b2|i|j|k|l|m|n|o|p|q|r|s|t|u|v|w|x|y}
 cpu=${2:-0}
 huber=(--set loss=huber --set loss_scale=false)
 pinned=(--set topology=full --set lane_topk=8 --set tt_attention=edge_keys --set iters=3 "${huber[@]}")
@@ -73,6 +78,9 @@ case $row in
   t) name=t_laplace_segments3_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set segments=3) ;;
   u) name=u_laplace_segments2_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set segments=2) ;;
   v) name=v_laplace_2layers_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set layers_per_iter=2) ;;
+  w) name=w_laplace_marginal1_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set marginal_weight=1.0) ;;
+  x) name=x_laplace_marginal1_modeattn_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set marginal_weight=1.0 --set mode_attention=true) ;;
+  y) name=y_laplace_pathframe_insample; pred=.cache/predictions/baseline; net=("${laplace[@]}" --set delta_frame=path) ;;
   *) echo "unknown row $row" >&2; exit 2 ;;
 esac
 exec taskset -c "$cpu" .venv/bin/srefiner train-refiner --pred-dir "$pred" --max-train-scenes 20000 \

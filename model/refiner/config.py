@@ -16,6 +16,8 @@ TT_ATTENTIONS: tuple[TTAttention, ...] = ("edge_keys", "edge_bias")
 Loss = Literal["huber", "laplace", "distance"]
 LOSSES: tuple[Loss, ...] = ("huber", "laplace", "distance")
 TOPOLOGIES: tuple[Topology, ...] = ("none", "braid", "softbraid_tt", "full_static", "full")
+DeltaFrame = Literal["agent", "path"]
+DELTA_FRAMES: tuple[DeltaFrame, ...] = ("agent", "path")
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,11 @@ class RefinerConfig:
     # it, its velocities and accelerations), its own attention stage and the deltas of its own steps, from tokens
     # that carry over from piece to piece. 1 = the whole horizon at once (the paper); S costs ~S x the attention.
     segments: int = 1
+    # Frame of the head's per-step deltas. agent: the agent's present frame (the paper). path: each step's own
+    # direction of travel along the input mode Y0 (tangent, normal), so a change of speed along a curved path is
+    # one along-track output per step; the direction of a step shorter than PATH_FRAME_BIAS_M (a standing agent)
+    # fades to the agent's heading.
+    delta_frame: DeltaFrame = "agent"
     modes: int = io_spec.NUM_MODES
     fut_steps: int = io_spec.FUT_STEPS
     lane_points: int = io_spec.LANE_POINTS
@@ -97,6 +104,8 @@ class RefinerConfig:
             raise ValueError(f"tt_attention must be one of {TT_ATTENTIONS}, got {self.tt_attention!r}")
         if self.layers_per_iter < 1:
             raise ValueError(f"layers_per_iter must be >= 1, got {self.layers_per_iter}")
+        if self.delta_frame not in DELTA_FRAMES:
+            raise ValueError(f"delta_frame must be one of {DELTA_FRAMES}, got {self.delta_frame!r}")
         if self.segments < 1 or self.fut_steps % self.segments:
             raise ValueError(f"segments must divide the {self.fut_steps} future steps, got {self.segments}")
 
@@ -122,6 +131,8 @@ class TrainConfig(TrainSettings):
     loss: Loss = "huber"
     huber_mix: float = 0.0  # laplace / distance: plus this weight x the Huber(huber_beta) loss
     huber_beta: float = 1.0
+    # Plus this weight x the same loss of every agent's own best mode (one winner per agent, not per scene)
+    marginal_weight: float = 0.0
     regress: Literal["all", "scored"] = "all"
     fallback_modes: Literal["none", "physics", "gt_noise"] = "none"  # when a prediction file is missing
     # Input perturbation of the training modes (not of validation): with probability `augment_prob` per scene,
@@ -157,6 +168,8 @@ class TrainConfig(TrainSettings):
             raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if self.huber_mix < 0 or (self.huber_mix > 0 and self.loss == "huber"):
             raise ValueError(f"huber_mix {self.huber_mix} needs loss laplace or distance and a value >= 0")
+        if self.marginal_weight < 0:
+            raise ValueError(f"marginal_weight must be >= 0, got {self.marginal_weight}")
         if (self.loss == "laplace") != self.model.loss_scale:
             raise ValueError("loss=laplace and the network's loss_scale=true go together (the scale it learns)")
         if self.model.scale_head and not self.model.loss_scale:

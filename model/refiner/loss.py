@@ -3,6 +3,8 @@ code: Laplace NLL)."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor
@@ -18,12 +20,8 @@ def joint_best_world(pred: Tensor, gt: Tensor, fut_mask: Tensor, scored: Tensor,
     Returns:
         (B,) int64 best mode k per scene (0 for scenes without a scored agent).
     """
-    err = torch.linalg.vector_norm(pred - gt.unsqueeze(2), dim=-1)  # (B, A, K, T)
-    m = fut_mask.unsqueeze(2).to(err.dtype)
-    ade = (err * m).sum(-1) / m.sum(-1).clamp_min(1.0)  # (B, A, K)
-    if final_weight:
-        ade = ade + final_weight * err[..., -1] * m[..., -1]
-    w = (scored & fut_mask.any(-1)).unsqueeze(-1).to(err.dtype)
+    ade = _agent_cost(pred, gt, fut_mask, final_weight)  # (B, A, K)
+    w = (scored & fut_mask.any(-1)).unsqueeze(-1).to(ade.dtype)
     joint = (ade * w).sum(1) / w.sum(1).clamp_min(1.0)  # (B, K)
     return joint.argmin(-1)
 
@@ -52,6 +50,7 @@ def refinement_loss(
     distance: bool = False,
     huber_mix: float = 0.0,
     sample_log_scale: Tensor | None = None,
+    marginal_weight: float = 0.0,
 ) -> Tensor:
     """L = 1/I sum_l mean Huber(Y_{l, k_l} - Y_gt), k_l the best joint world of iteration l.
 
@@ -70,31 +69,63 @@ def refinement_loss(
             an L1-type loss gives up on, which the miss rates count).
         sample_log_scale: with `log_scale`, (I, B, A, K, T) per-sample offsets of log b (the official code's
             predicted scale): the winner's are added to `log_scale`, the same for both coordinates.
+        marginal_weight: w >= 0; plus w x the same loss of every agent's own best mode (lowest ADE + final_weight
+            x FDE of that agent alone), whichever joint world it is in: one winner per agent, not per scene.
 
     Returns:
         scalar loss (mean over regressed agent-steps and both coordinates, then over iterations).
     """
     reg = agent_mask & (scored if regress_scored_only else torch.ones_like(scored))
     step_mask = (fut_mask & reg.unsqueeze(-1)).unsqueeze(-1).to(outputs.dtype)  # (B, A, T, 1)
-    denom = (2.0 * step_mask.sum()).clamp_min(1.0)
+    loss_args = _LossArgs(beta, log_scale, distance, huber_mix, final_weight)
     losses = []
     if sample_log_scale is not None and log_scale is None:
         raise ValueError("sample_log_scale offsets the Laplace scale: pass log_scale too")
     for it, pred in enumerate(outputs):
         k = joint_best_world(pred.detach(), gt, fut_mask, scored & agent_mask, final_weight)
-        idx = k[:, None, None, None, None].expand(-1, pred.shape[1], 1, *pred.shape[3:])
-        best = torch.gather(pred, 2, idx).squeeze(2)  # (B, A, T, 2)
-        scale = log_scale
-        if sample_log_scale is not None and log_scale is not None:
-            offset = torch.gather(sample_log_scale[it], 2, idx[..., 0]).squeeze(2)  # (B, A, T)
-            scale = log_scale + offset.unsqueeze(-1)
-        err = _elementwise(best, gt, beta, scale, distance, huber_mix)
-        loss = (err * step_mask).sum() / denom
-        if final_weight:
-            last = step_mask[:, :, -1]  # (B, A, 1)
-            loss = loss + final_weight * (err[:, :, -1] * last).sum() / (2.0 * last.sum()).clamp_min(1.0)
+        sample = None if sample_log_scale is None else sample_log_scale[it]
+        loss = _winner_loss(pred, k[:, None].expand(-1, pred.shape[1]), gt, step_mask, sample, loss_args)
+        if marginal_weight:
+            own = _agent_cost(pred.detach(), gt, fut_mask, final_weight).argmin(-1)  # (B, A) own winners
+            loss = loss + marginal_weight * _winner_loss(pred, own, gt, step_mask, sample, loss_args)
         losses.append(loss)
     return torch.stack(losses).mean()
+
+
+class _LossArgs(NamedTuple):
+    beta: float
+    log_scale: Tensor | None
+    distance: bool
+    huber_mix: float
+    final_weight: float
+
+
+def _agent_cost(pred: Tensor, gt: Tensor, fut_mask: Tensor, final_weight: float) -> Tensor:
+    """(B, A, K): each agent's ADE over its observed steps + final_weight x its error at the last step."""
+    err = torch.linalg.vector_norm(pred - gt.unsqueeze(2), dim=-1)  # (B, A, K, T)
+    m = fut_mask.unsqueeze(2).to(err.dtype)
+    cost = (err * m).sum(-1) / m.sum(-1).clamp_min(1.0)
+    if final_weight:
+        cost = cost + final_weight * err[..., -1] * m[..., -1]
+    return cost
+
+
+def _winner_loss(
+    pred: Tensor, k: Tensor, gt: Tensor, step_mask: Tensor, sample_log_scale: Tensor | None, a: _LossArgs
+) -> Tensor:
+    """Mean loss of mode k (B, A) of every agent of pred (B, A, K, T, 2) over step_mask (B, A, T, 1)."""
+    idx = k[:, :, None, None, None].expand(-1, -1, 1, *pred.shape[3:])
+    best = torch.gather(pred, 2, idx).squeeze(2)  # (B, A, T, 2)
+    scale = a.log_scale
+    if sample_log_scale is not None and a.log_scale is not None:
+        offset = torch.gather(sample_log_scale, 2, idx[..., 0]).squeeze(2)  # (B, A, T)
+        scale = a.log_scale + offset.unsqueeze(-1)
+    err = _elementwise(best, gt, a.beta, scale, a.distance, a.huber_mix)
+    loss = (err * step_mask).sum() / (2.0 * step_mask.sum()).clamp_min(1.0)
+    if a.final_weight:
+        last = step_mask[:, :, -1]  # (B, A, 1)
+        loss = loss + a.final_weight * (err[:, :, -1] * last).sum() / (2.0 * last.sum()).clamp_min(1.0)
+    return loss
 
 
 def _elementwise(

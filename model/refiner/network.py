@@ -145,6 +145,7 @@ class SRefiner(nn.Module):
             return rotate(y_local.unflatten(-1, (cfg.fut_steps, 2)), rot_y) + origin[:, :, None, None]
 
         segs = cfg.segments
+        path = path_frame(y) if cfg.delta_frame == "path" else None  # (B, A, K, T, 2), from Y0, fixed
         for it in range(cfg.iters):
             if keys is None or cfg.topology != "full_static":
                 y_scene = modes if it == 0 else scene_frame(y)
@@ -162,7 +163,10 @@ class SRefiner(nn.Module):
                 deltas.append(self.head(token))  # local-frame deltas of segment s, (B, A, K, T / S * 2)
                 if with_scale and self.scale_head is not None:
                     seg_scales.append(self.scale_head(token))
-            y = y + _joined(deltas)  # (B, A, K, T * 2)
+            step = _joined(deltas)  # (B, A, K, T * 2)
+            if path is not None:  # (along, across) of each step's direction -> agent frame
+                step = rotate(step.unflatten(-1, (cfg.fut_steps, 2)), path.unsqueeze(-1)).flatten(-2)
+            y = y + step
             if not final_only or it == cfg.iters - 1:
                 outs.append(scene_frame(y))
             if seg_scales:
@@ -253,6 +257,19 @@ class SRefiner(nn.Module):
                 f = stage.tm[i](f, f.unsqueeze(2) + mode_edge, every)  # keys F_k' + phi(Y_k' - Y_k)
             feat = tl(f, tl_kv, tl_mask)
         return feat
+
+
+PATH_FRAME_BIAS_M = 0.05  # metres of the agent's heading added to each step's displacement before normalising
+
+
+def path_frame(y: Tensor) -> Tensor:
+    """Unit direction of travel of every step: y (..., T * 2) local-frame positions (present position = origin,
+    heading = +x) -> (..., T, 2) (cos, sin) of the direction of y_t - y_{t-1} (y_{-1} = 0), turned towards +x for
+    steps much shorter than PATH_FRAME_BIAS_M. Detached: a fixed basis, not something to learn through."""
+    pts = y.detach().unflatten(-1, (-1, 2))
+    prev = torch.cat([torch.zeros_like(pts[..., :1, :]), pts[..., :-1, :]], -2)
+    d = pts - prev + torch.tensor([PATH_FRAME_BIAS_M, 0.0], dtype=y.dtype, device=y.device)
+    return d / safe_norm(d).unsqueeze(-1)
 
 
 def _joined(parts: list[Tensor]) -> Tensor:

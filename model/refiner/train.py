@@ -175,6 +175,7 @@ class RefinerTask:
             cfg.loss == "distance",
             cfg.huber_mix,
             sample_scale,
+            cfg.marginal_weight,
         )
         return loss, len(batch.pose)
 

@@ -63,6 +63,21 @@ def test_final_weight_selects_by_ade_plus_fde_and_adds_the_last_step_huber():
     assert loss.item() == pytest.approx(path + huber_end / 8 + 2.0 * huber_end / 2, rel=1e-6)
 
 
+def test_marginal_weight_adds_the_loss_of_every_agents_own_best_mode():
+    gt, fut_mask, agent_mask, scored = _scene()
+    pred = gt[:, :, None].repeat(1, 1, 2, 1, 1)
+    pred[0, 1, 0, :, 0] += 3.0  # world 0: agent 0 exact, agent 1 3 m off in x -> joint ADE 1.5 (the winner)
+    pred[0, 0, 1, :, 0] += 5.0  # world 1: agent 0 5 m off, agent 1 1 m off      -> joint ADE 3.0
+    pred[0, 1, 1, :, 0] += 1.0  # agent 1's own best mode is world 1's
+    pred[0, 2] = 1e3  # padded agent: masked out
+    joint = (3.0 - 0.5) * 4 / (2 * 2 * 4)  # Huber(3) on agent 1's x at 4 steps, over 2 agents x 4 steps x 2
+    own = 0.5 * 1.0**2 * 4 / (2 * 2 * 4)  # agent 0's own mode exact; agent 1's 1 m off: Huber(1) = 0.5
+    loss = refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, beta=1.0)
+    assert loss.item() == pytest.approx(joint, rel=1e-6)
+    loss = refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, beta=1.0, marginal_weight=2.0)
+    assert loss.item() == pytest.approx(joint + 2.0 * own, rel=1e-6)
+
+
 def test_laplace_nll_replaces_the_huber_loss_with_the_learned_per_step_scale():
     gt, fut_mask, agent_mask, scored = _scene()
     pred = gt[:, :, None].repeat(1, 1, 2, 1, 1)

@@ -14,7 +14,7 @@ from model.nn.embedding import MLP, FourierEmbedding
 from model.nn.geometry import rotate, rotation
 from model.refiner.config import TOPOLOGIES, RefinerConfig
 from model.refiner.loss import refinement_loss
-from model.refiner.network import SRefiner
+from model.refiner.network import PATH_FRAME_BIAS_M, SRefiner, path_frame
 from model.refiner.train import INPUTS
 
 
@@ -321,3 +321,29 @@ def test_segments_must_divide_the_horizon():
     with pytest.raises(ValueError, match="segments must divide the 30 future steps"):
         RefinerConfig(segments=7)
     assert RefinerConfig(segments=5).segments == 5
+
+
+def test_path_frame_is_each_steps_direction_of_travel_and_the_heading_when_standing():
+    ys = torch.tensor([0.0, 1.0, 0.0, 2.0, -1.0, 2.0])  # north 1 m, north 1 m, then west 1 m (agent frame)
+    stand = torch.zeros(6)  # an agent that does not move
+    got = path_frame(torch.stack([ys, stand]))
+    bias = PATH_FRAME_BIAS_M
+    want = torch.tensor([[bias, 1.0], [bias, 1.0], [bias - 1.0, 0.0]])
+    torch.testing.assert_close(got[0], want / want.norm(dim=-1, keepdim=True))
+    torch.testing.assert_close(got[1], torch.tensor([[1.0, 0.0]] * 3))
+
+
+def test_deltas_in_the_path_frame_keep_padding_invariance_and_equivariance(real_inputs):
+    model = _model("full_static", context=True, tt_attention="edge_bias", delta_frame="path")
+    agent = _model("full_static", context=True, tt_attention="edge_bias")
+    x = real_inputs
+    with torch.no_grad():
+        out = model(*model_args(x))
+        padded = model(*model_args(_pad(x, agents=4, lanes=7)))
+        same_weights = agent(*model_args(x))
+    m, a = x["agent_mask"], x["agent_mask"].shape[1]
+    torch.testing.assert_close(padded[:, :, :a][:, m], out[:, m], atol=1e-5, rtol=0)
+    assert _equivariance_error(model, x) < 1e-9
+    assert (out - same_weights)[:, m].abs().amax() > 1e-4  # the same network, its deltas turned per step
+    with pytest.raises(ValueError, match="delta_frame must be one of"):
+        RefinerConfig(delta_frame="lane")
