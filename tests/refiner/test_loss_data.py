@@ -76,6 +76,10 @@ def test_marginal_weight_adds_the_loss_of_every_agents_own_best_mode():
     assert loss.item() == pytest.approx(joint, rel=1e-6)
     loss = refinement_loss(pred[None], gt, fut_mask, agent_mask, scored, beta=1.0, marginal_weight=2.0)
     assert loss.item() == pytest.approx(joint + 2.0 * own, rel=1e-6)
+    two = [torch.cat([v, v]) for v in (gt, fut_mask, agent_mask, scored)]  # B = 2: the scene twice
+    swapped = pred.flip(2)  # the second copy's worlds in the other order: the same winners, found per scene
+    loss = refinement_loss(torch.cat([pred, swapped])[None], *two, beta=1.0, marginal_weight=2.0)
+    assert loss.item() == pytest.approx(joint + 2.0 * own, rel=1e-6)
 
 
 def test_laplace_nll_replaces_the_huber_loss_with_the_learned_per_step_scale():

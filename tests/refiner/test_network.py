@@ -324,7 +324,7 @@ def test_segments_must_divide_the_horizon():
 
 
 def test_path_frame_is_each_steps_direction_of_travel_and_the_heading_when_standing():
-    ys = torch.tensor([0.0, 1.0, 0.0, 2.0, -1.0, 2.0])  # north 1 m, north 1 m, then west 1 m (agent frame)
+    ys = torch.tensor([0.0, 1.0, 0.0, 2.0, -1.0, 2.0])  # 1 m to the left (+y), again, then 1 m back (-x)
     stand = torch.zeros(6)  # an agent that does not move
     got = path_frame(torch.stack([ys, stand]))
     bias = PATH_FRAME_BIAS_M
