@@ -81,6 +81,21 @@ def joint_ade_fde(pred: np.ndarray, gt: np.ndarray, scored: np.ndarray) -> tuple
     return _scene_mean(err.mean(axis=-1), scored), _scene_mean(err[..., -1], scored)
 
 
+def end_offsets_lon_lat(
+    pred: np.ndarray, gt: np.ndarray, gt_final_heading: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """End-point offsets of every world in the frame of the ground truth's final heading.
+
+    Args:
+        pred: (B, A, K, T, 2); gt: (B, A, T, 2); gt_final_heading: (B, A) rad.
+    Returns:
+        lon, lat (B, A, K) metres: along and across the heading (positive ahead / to the left).
+    """
+    d = pred[..., -1, :] - gt[:, :, None, -1, :]  # (B, A, K, 2)
+    c, s = np.cos(gt_final_heading)[..., None], np.sin(gt_final_heading)[..., None]
+    return d[..., 0] * c + d[..., 1] * s, -d[..., 0] * s + d[..., 1] * c
+
+
 def interpret_misses(
     pred: np.ndarray, gt: np.ndarray, gt_final_heading: np.ndarray, gt_final_speed: np.ndarray
 ) -> np.ndarray:
@@ -91,10 +106,7 @@ def interpret_misses(
     Returns:
         (B, A, K) bool, True where |lat| > 1 m or |lon| > tau(v) in the GT heading frame at T.
     """
-    d = pred[..., -1, :] - gt[:, :, None, -1, :]  # (B, A, K, 2)
-    c, s = np.cos(gt_final_heading)[..., None], np.sin(gt_final_heading)[..., None]
-    lon = d[..., 0] * c + d[..., 1] * s
-    lat = -d[..., 0] * s + d[..., 1] * c
+    lon, lat = end_offsets_lon_lat(pred, gt, gt_final_heading)
     return (np.abs(lat) > LAT_THRESHOLD) | (np.abs(lon) > miss_threshold(gt_final_speed)[..., None])
 
 

@@ -28,7 +28,7 @@ from model.cli_args import add_data_args  # noqa: E402
 from model.data.dataset import SceneDataset  # noqa: E402
 from model.data.scene import SceneBatch, collate  # noqa: E402
 from model.data.split import val_recordings  # noqa: E402
-from model.metrics import final_heading  # noqa: E402
+from model.metrics import end_offsets_lon_lat, final_heading, joint_ade_fde  # noqa: E402
 from model.refiner.data import Predictions  # noqa: E402
 from model.refiner.network import build_from_checkpoint  # noqa: E402
 from model.refiner.report import markdown_table, new_scores, score_rows  # noqa: E402
@@ -44,21 +44,18 @@ class Headroom:
     def update(self, modes: np.ndarray, batch: SceneBatch) -> None:
         """modes (B, A, K, T, 2) scene frame."""
         scored = batch.scored & batch.agent_mask
-        d = modes[..., -1, :] - batch.fut_xy[:, :, None, -1, :]  # (B, A, K, 2) end-point offsets
-        fde = np.linalg.norm(d, axis=-1)
-        w = scored[..., None].astype(np.float64)
-        n = w.sum(1)  # (B, 1)
-        joint = (fde * w).sum(1) / np.maximum(n, 1.0)  # (B, K)
+        _, joint = joint_ade_fde(modes, batch.fut_xy, scored)  # (B, K) mean FDE over the scored agents
         k = joint.argmin(1)
-        has = n[:, 0] > 0
+        n = scored.sum(1)
+        has = n > 0
         self.joint += float(joint[np.arange(len(k)), k][has].sum())
-        self.marginal += float(((fde.min(-1) * scored).sum(1) / np.maximum(n[:, 0], 1.0))[has].sum())
+        lon, lat = end_offsets_lon_lat(modes, batch.fut_xy, final_heading(batch.fut_psi))  # (B, A, K)
+        fde = np.hypot(lon, lat)  # the rotation keeps lengths
+        self.marginal += float(((fde.min(-1) * scored).sum(1) / np.maximum(n, 1))[has].sum())
         self.scenes += int(has.sum())
-        best = np.take_along_axis(d, k[:, None, None, None], axis=2)[:, :, 0]  # (B, A, 2)
-        h = final_heading(batch.fut_psi)
-        c, s = np.cos(h), np.sin(h)
-        self.along += float(np.abs(best[..., 0] * c + best[..., 1] * s)[scored].sum())
-        self.across += float(np.abs(-best[..., 0] * s + best[..., 1] * c)[scored].sum())
+        at_best = k[:, None, None]  # (B, 1, 1): the joint-best world of each scene
+        self.along += float(np.abs(np.take_along_axis(lon, at_best, axis=2)[..., 0])[scored].sum())
+        self.across += float(np.abs(np.take_along_axis(lat, at_best, axis=2)[..., 0])[scored].sum())
         self.agents += int(scored.sum())
 
     def result(self) -> dict[str, float]:

@@ -1,5 +1,5 @@
 #!/bin/bash
-# usage: lt.sh MODEL_DIR DURATION OUT [extra serve flags...]
+# usage: lt2.sh MODEL_DIR DURATION OUT [extra serve flags...]
 cd /work/main; source .venv/bin/activate
 MD=$1; DUR=$2; OUT=$3; shift 3
 srefiner serve --host 127.0.0.1 --port 50071 --metrics-port 9474 --model-dir $MD "$@" > /tmp/lt_server.log 2>&1 &
