@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import re
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -31,7 +32,7 @@ OPSET = 17
 # Semantic version of each shipped model: major = tensor contract (model/io_spec.py), minor = a retrained or
 # re-architected network, patch = the same weights re-exported. The version string adds the training data
 # and the export date as semver build metadata, e.g. "1.0.0+interaction-train.20261216".
-MODEL_SEMVER = {"baseline": "1.0.1", "refiner": "0.7.0"}
+MODEL_SEMVER = {"baseline": "1.0.1", "refiner": "0.8.0"}
 
 
 def example_inputs(
@@ -141,11 +142,18 @@ def _pin_static_output_dims(proto: Any, contract: ModelContract) -> None:
                 dim.dim_param = axis
 
 
-def model_version(name: str, day: datetime.date | None = None) -> str:
-    """`<semver>+<training data tag>.<YYYYMMDD>` for a shipped model (MODEL_SEMVER), exported on `day`."""
+SEMVER = re.compile(r"(0|[1-9]\d*)\.(0|[1-9]\d*)\.(0|[1-9]\d*)")
+
+
+def model_version(name: str, day: datetime.date | None = None, semver: str | None = None) -> str:
+    """`<semver>+<training data tag>.<YYYYMMDD>` for a model exported on `day`; semver defaults to the shipped
+    model's (MODEL_SEMVER). Raises ValueError unless semver is MAJOR.MINOR.PATCH."""
     from model.data.split import TRAINING_TAG
 
-    return f"{MODEL_SEMVER[name]}+{TRAINING_TAG}.{(day or datetime.date.today()):%Y%m%d}"
+    semver = semver or MODEL_SEMVER[name]
+    if not SEMVER.fullmatch(semver):
+        raise ValueError(f"version must be MAJOR.MINOR.PATCH (e.g. 0.8.0), got {semver!r}")
+    return f"{semver}+{TRAINING_TAG}.{(day or datetime.date.today()):%Y%m%d}"
 
 
 def sidecar_dict(contract: ModelContract, path: Path, metadata: Mapping[str, Any]) -> dict[str, Any]:
@@ -192,13 +200,21 @@ def parity_max_abs_err(
 
 
 def _export_one(
-    kind: str, ckpt: Path, contract: ModelContract, out: Path, atol: float, overrides: dict | None = None
+    kind: str,
+    ckpt: Path,
+    contract: ModelContract,
+    out: Path,
+    atol: float,
+    overrides: dict | None = None,
+    semver: str | None = None,
 ) -> None:
     import importlib
 
+    version = model_version(kind, semver=semver)  # a malformed --version fails before the export
     builder = importlib.import_module(f"model.{kind}.network").build_from_checkpoint
     module, meta = builder(ckpt, overrides) if overrides else builder(ckpt)
-    meta = {**meta, "checkpoint": ckpt.name, **({"inference_overrides": overrides} if overrides else {})}
+    meta = {**meta, "version": version, "checkpoint": ckpt.name}
+    meta.update({"inference_overrides": overrides} if overrides else {})
     example = example_inputs(contract, scenes=2, agents=8, lanes=16)
     onnx_path = out / f"{kind}.onnx"
     side = export_onnx(module, contract, example, onnx_path, meta)
@@ -214,11 +230,15 @@ def run(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(1)
     out = Path(args.out)
+    if args.baseline_ckpt and args.refiner_ckpt and args.version:
+        raise SystemExit("--version names one model: export the baseline and the refiner in separate calls")
     if args.baseline_ckpt:
-        _export_one("baseline", Path(args.baseline_ckpt), io_spec.BASELINE_CONTRACT, out, args.atol)
+        _export_one("baseline", Path(args.baseline_ckpt), io_spec.BASELINE_CONTRACT, out, args.atol, None, args.version)
     if args.refiner_ckpt:
         overrides = parse_settings(args.refiner_override, "--refiner-override")
-        _export_one("refiner", Path(args.refiner_ckpt), io_spec.REFINER_CONTRACT, out, args.atol, overrides)
+        _export_one(
+            "refiner", Path(args.refiner_ckpt), io_spec.REFINER_CONTRACT, out, args.atol, overrides, args.version
+        )
     return 0
 
 
@@ -236,4 +256,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", default=str(paths.ARTIFACTS), help="output directory (default: artifacts/)")
     p.add_argument("--atol", type=float, default=1e-3, help="max allowed onnxruntime-vs-torch abs error (m)")
+    p.add_argument(
+        "--version",
+        help="MAJOR.MINOR.PATCH of the exported model, for a model of your own (default: the shipped model's, "
+        f"{MODEL_SEMVER}); the sidecar records <version>+<training data tag>.<export date>",
+    )
     p.set_defaults(func=run)

@@ -112,6 +112,18 @@ def test_default_version_names_semver_training_data_and_date(tmp_path):
     assert side["version"] == model_version("refiner") and side["training_data"] == TRAINING_DATA
 
 
+def test_a_model_of_your_own_gets_the_version_you_give_and_a_malformed_one_is_refused():
+    import datetime
+
+    from model.export import model_version
+
+    day = datetime.date(2026, 12, 17)
+    assert model_version("refiner", day, "0.8.0") == "0.8.0+interaction-train.20261217"
+    for bad in ("0.8", "v0.8.0", "0.8.0-rc1", "01.2.3", "1.2.3+x"):
+        with pytest.raises(ValueError, match="MAJOR.MINOR.PATCH"):
+            model_version("refiner", day, bad)
+
+
 def test_shipped_sidecars_carry_meaningful_versions():
     """Each shipped model's sidecar says which model it is (semver), what it was trained on and when it was
     exported; the two models are told apart by more than their hashes."""

@@ -102,13 +102,14 @@ def decays(name: str, p: nn.Parameter) -> bool:
     return p.dim() >= 2 and "iter_embed" not in name and "log_scale" not in name
 
 
-ADDABLE_MODULES = ("embed_in",)  # may be absent from an init checkpoint; then they start as a zero residual
+ADDABLE_MODULES = ("embed_in", "scale_head")  # may be absent from an init checkpoint; then they start as zero
 
 
 def load_init_weights(net: SRefiner, state: dict[str, torch.Tensor]) -> None:
     """Load a refiner checkpoint's weights into `net`. A module of ADDABLE_MODULES that the checkpoint lacks
-    (a context-only refiner fine-tuned into the embedding-aware `Predict` variant) keeps its init with its last
-    layer zeroed, so the network starts as exactly the checkpoint's refiner; any other difference is an error."""
+    (a context-only refiner fine-tuned into the embedding-aware `Predict` variant, or given a per-sample scale head)
+    keeps its init with its last layer zeroed, so the network starts as exactly the checkpoint's refiner (and its
+    loss scale); any other difference is an error."""
     try:
         missing, unexpected = net.load_state_dict(state, strict=False)
     except RuntimeError as e:  # shape mismatches

@@ -203,6 +203,21 @@ def test_a_context_refiner_warm_starts_the_embedding_aware_variant_exactly(real_
         load_init_weights(base, variant.state_dict())
 
 
+def test_a_refiner_warm_starts_a_scale_head_variant_at_its_own_outputs_and_scale(real_inputs):
+    """init_checkpoint without a per-sample scale head: the head starts at a zero offset, the outputs unchanged."""
+    from model.refiner.train import load_init_weights
+
+    base = _model(context=True, loss_scale=True)
+    variant = _model(context=True, loss_scale=True, scale_head=True)
+    load_init_weights(variant, base.state_dict())
+    with torch.no_grad():
+        want = base(*model_args(real_inputs))
+        got, scale = variant(*model_args(real_inputs), with_scale=True)
+    torch.testing.assert_close(got, want, rtol=0, atol=0)
+    assert scale.shape == got.shape[:-1] and scale.abs().amax() == 0
+    assert any(p.abs().sum() > 0 for p in variant.scale_head.parameters())  # only its last layer is zeroed
+
+
 def test_embedding_aware_training_refuses_modes_without_embeddings():
     from model.refiner.config import TrainConfig
 
