@@ -142,7 +142,14 @@ def _pin_static_output_dims(proto: Any, contract: ModelContract) -> None:
                 dim.dim_param = axis
 
 
-SEMVER = re.compile(r"(0|[1-9]\d*)\.(0|[1-9]\d*)\.(0|[1-9]\d*)")
+SEMVER = re.compile(r"(0|[1-9][0-9]*)\.(0|[1-9][0-9]*)\.(0|[1-9][0-9]*)")
+
+
+def checked_semver(text: str) -> str:
+    """`text` if it is MAJOR.MINOR.PATCH (ASCII digits, no leading zeros), else ValueError."""
+    if not SEMVER.fullmatch(text):
+        raise ValueError(f"version must be MAJOR.MINOR.PATCH (e.g. 0.8.0), got {text!r}")
+    return text
 
 
 def model_version(name: str, day: datetime.date | None = None, semver: str | None = None) -> str:
@@ -150,10 +157,15 @@ def model_version(name: str, day: datetime.date | None = None, semver: str | Non
     model's (MODEL_SEMVER). Raises ValueError unless semver is MAJOR.MINOR.PATCH."""
     from model.data.split import TRAINING_TAG
 
-    semver = semver or MODEL_SEMVER[name]
-    if not SEMVER.fullmatch(semver):
-        raise ValueError(f"version must be MAJOR.MINOR.PATCH (e.g. 0.8.0), got {semver!r}")
+    semver = checked_semver(MODEL_SEMVER[name] if semver is None else semver)
     return f"{semver}+{TRAINING_TAG}.{(day or datetime.date.today()):%Y%m%d}"
+
+
+def _semver_arg(text: str) -> str:
+    try:
+        return checked_semver(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def sidecar_dict(contract: ModelContract, path: Path, metadata: Mapping[str, Any]) -> dict[str, Any]:
@@ -258,7 +270,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--atol", type=float, default=1e-3, help="max allowed onnxruntime-vs-torch abs error (m)")
     p.add_argument(
         "--version",
-        help="MAJOR.MINOR.PATCH of the exported model, for a model of your own (default: the shipped model's, "
-        f"{MODEL_SEMVER}); the sidecar records <version>+<training data tag>.<export date>",
+        type=_semver_arg,
+        help="MAJOR.MINOR.PATCH of the one model exported (default: the shipped model's, "
+        f"{MODEL_SEMVER}); the sidecar records <version>+<training data tag>.<export date>, the tag and the "
+        "training data being this project's",
     )
     p.set_defaults(func=run)

@@ -119,9 +119,39 @@ def test_a_model_of_your_own_gets_the_version_you_give_and_a_malformed_one_is_re
 
     day = datetime.date(2026, 12, 17)
     assert model_version("refiner", day, "0.8.0") == "0.8.0+interaction-train.20261217"
-    for bad in ("0.8", "v0.8.0", "0.8.0-rc1", "01.2.3", "1.2.3+x"):
+    for bad in ("", "0.8", "v0.8.0", "0.8.0-rc1", "01.2.3", "1.2.3+x", "1.2.1\u0662"):
         with pytest.raises(ValueError, match="MAJOR.MINOR.PATCH"):
             model_version("refiner", day, bad)
+
+
+def test_export_cli_refuses_a_malformed_version_and_one_version_for_two_models(capsys):
+    import argparse
+
+    from model.export import register, run
+
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    with pytest.raises(SystemExit):
+        parser.parse_args(["export", "--refiner-ckpt", "r.pt", "--version", "0.8"])
+    assert "MAJOR.MINOR.PATCH" in capsys.readouterr().err
+    args = parser.parse_args(["export", "--baseline-ckpt", "b.pt", "--refiner-ckpt", "r.pt", "--version", "0.8.0"])
+    with pytest.raises(SystemExit, match="one model"):
+        run(args)
+
+
+def test_the_given_version_reaches_the_sidecar(tmp_path, monkeypatch):
+    """`srefiner export --refiner-ckpt ... --version 0.1.0` writes 0.1.0+<tag>.<date> into refiner.json."""
+    import argparse
+
+    import model.refiner.network as refiner_network
+    from model.export import model_version, register, run
+
+    monkeypatch.setattr(refiner_network, "build_from_checkpoint", lambda ckpt: (fixture_models.TinyRefiner(), {}))
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    run(parser.parse_args(["export", "--refiner-ckpt", "x.pt", "--out", str(tmp_path), "--version", "0.1.0"]))
+    side = json.loads((tmp_path / "refiner.json").read_text())
+    assert side["version"] == model_version("refiner", semver="0.1.0") and side["metadata"]["checkpoint"] == "x.pt"
 
 
 def test_shipped_sidecars_carry_meaningful_versions():

@@ -102,7 +102,7 @@ def decays(name: str, p: nn.Parameter) -> bool:
     return p.dim() >= 2 and "iter_embed" not in name and "log_scale" not in name
 
 
-ADDABLE_MODULES = ("embed_in", "scale_head")  # may be absent from an init checkpoint; then they start as zero
+ADDABLE_MODULES = ("embed_in", "scale_head")  # may be absent from an init checkpoint: last layer zeroed, output 0
 
 
 def load_init_weights(net: SRefiner, state: dict[str, torch.Tensor]) -> None:

@@ -204,11 +204,14 @@ def test_a_context_refiner_warm_starts_the_embedding_aware_variant_exactly(real_
 
 
 def test_a_refiner_warm_starts_a_scale_head_variant_at_its_own_outputs_and_scale(real_inputs):
-    """init_checkpoint without a per-sample scale head: the head starts at a zero offset, the outputs unchanged."""
+    """init_checkpoint without a per-sample scale head: loading accepts it, zeroes the head's last layer (a zero
+    offset to the checkpoint's per-step scale) and keeps every shared weight, so the outputs are the checkpoint's."""
     from model.refiner.train import load_init_weights
 
     base = _model(context=True, loss_scale=True)
     variant = _model(context=True, loss_scale=True, scale_head=True)
+    with torch.no_grad():
+        variant.scale_head[-1].bias.fill_(1.0)  # what loading must reset
     load_init_weights(variant, base.state_dict())
     with torch.no_grad():
         want = base(*model_args(real_inputs))

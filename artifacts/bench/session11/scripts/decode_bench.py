@@ -34,7 +34,6 @@ import array
 def arr_array(s):
     return np.frombuffer(b"".join(array.array('f', a.modes_xy).tobytes() for a in s.agents), np.float32)
 print("agents", np.mean([len(r.scenes[0].agents) for r in reqs]), "lanes", np.mean([len(r.scenes[0].lanes) for r in reqs]))
-print("parse us", round(min(((time.perf_counter(), [pb.RefineRequest.FromString(x) for x in raw], time.perf_counter())) for _ in range(3))[0]*0,1))
 for _ in range(2):
     print({f.__name__: t(f) for f in (arr_list, arr_fromiter, arr_each, arr_fromiter_each, arr_list_list, arr_array)})
     print("decode_scene nocache", t(lambda s: codec.decode_scene(s, 0, True, False, None)))
