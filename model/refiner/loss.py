@@ -20,10 +20,13 @@ def joint_best_world(pred: Tensor, gt: Tensor, fut_mask: Tensor, scored: Tensor,
     Returns:
         (B,) int64 best mode k per scene (0 for scenes without a scored agent).
     """
-    ade = _agent_cost(pred, gt, fut_mask, final_weight)  # (B, A, K)
-    w = (scored & fut_mask.any(-1)).unsqueeze(-1).to(ade.dtype)
-    joint = (ade * w).sum(1) / w.sum(1).clamp_min(1.0)  # (B, K)
-    return joint.argmin(-1)
+    return _joint_winner(_agent_cost(pred, gt, fut_mask, final_weight), fut_mask, scored)
+
+
+def _joint_winner(cost: Tensor, fut_mask: Tensor, scored: Tensor) -> Tensor:
+    """(B,) argmin over k of the mean of cost (B, A, K) over the scored agents with a future."""
+    w = (scored & fut_mask.any(-1)).unsqueeze(-1).to(cost.dtype)
+    return ((cost * w).sum(1) / w.sum(1).clamp_min(1.0)).argmin(-1)
 
 
 SCALE_MIN = 1e-6  # Laplace scale floor (metres), as the official code's clamp
@@ -82,11 +85,12 @@ def refinement_loss(
     if sample_log_scale is not None and log_scale is None:
         raise ValueError("sample_log_scale offsets the Laplace scale: pass log_scale too")
     for it, pred in enumerate(outputs):
-        k = joint_best_world(pred.detach(), gt, fut_mask, scored & agent_mask, final_weight)
+        cost = _agent_cost(pred.detach(), gt, fut_mask, final_weight)  # (B, A, K)
+        k = _joint_winner(cost, fut_mask, scored & agent_mask)  # as joint_best_world
         sample = None if sample_log_scale is None else sample_log_scale[it]
         loss = _winner_loss(pred, k[:, None].expand(-1, pred.shape[1]), gt, step_mask, sample, loss_args)
         if marginal_weight:
-            own = _agent_cost(pred.detach(), gt, fut_mask, final_weight).argmin(-1)  # (B, A) own winners
+            own = cost.argmin(-1)  # (B, A): every agent's own winner
             loss = loss + marginal_weight * _winner_loss(pred, own, gt, step_mask, sample, loss_args)
         losses.append(loss)
     return torch.stack(losses).mean()
