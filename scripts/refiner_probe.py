@@ -3,6 +3,8 @@ what a refiner checkpoint does to the baseline's modes, beyond one number.
 
 - `--passes N`: the refiner applied again to its own output, N times (do its corrections compound?);
 - `--gains g1,g2,...`: input + g x (refined - input) for each g (is the trained correction's size right?);
+- `--spreads s1,s2,...`: every agent's K modes pushed away from (s > 1) or towards (s < 1) their mean at each
+  step, c + s x (mode - c), for the input and for one pass (are the modes as diverse as they should be?);
 - always: the headroom of the input and of one pass, i.e. minJointFDE against the per-agent (marginal) minFDE
   (what choosing each agent's best mode on its own would give) and the joint-best world's end-point error split
   into the along-track and cross-track parts in the frame of the ground truth's final heading.
@@ -79,12 +81,14 @@ def main() -> int:
     p.add_argument("--pred-dir", type=Path, default=paths.BASELINE_PREDICTIONS)
     p.add_argument("--passes", type=int, default=1, help="refiner applications in sequence (>= 1)")
     p.add_argument("--gains", default="", help="comma-separated g: rows input + g x (one pass - input)")
+    p.add_argument("--spreads", default="", help="comma-separated s: rows mean + s x (mode - mean), input and pass 1")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
     if args.passes < 1:
         p.error("--passes must be >= 1")
     gains = [float(g) for g in args.gains.split(",") if g]
+    spreads = [float(x) for x in args.spreads.split(",") if x]
     torch.set_num_threads(args.threads)
     recs = val_recordings(args.data_root)
     ds = SceneDataset(args.cache_dir, recs, data_root=args.data_root)
@@ -92,7 +96,8 @@ def main() -> int:
     model, _ = build_from_checkpoint(args.checkpoint)
     passes = [f"pass {i + 1}" for i in range(args.passes)]
     scaled = [f"gain {g}" for g in gains]
-    scores = new_scores(dict.fromkeys(passes + scaled))
+    spread = [(f"{src} spread {x}", src, x) for src in ("input", "pass 1") for x in spreads]
+    scores = new_scores(dict.fromkeys(passes + scaled + [name for name, _, _ in spread]))
     headroom = {"input": Headroom(), "pass 1": Headroom()}
     scenes = subset_indices(len(ds), 0, 0)
     for idx in tqdm(batches_by_key(scenes, [""] * len(scenes), 32), desc="refiner-probe", unit="batch"):
@@ -111,6 +116,10 @@ def main() -> int:
         headroom["pass 1"].update(once, batch)
         for g, name in zip(gains, scaled, strict=True):
             scores[name].update(modes + np.float32(g) * (once - modes), batch)
+        for name, src, x in spread:
+            y = modes if src == "input" else once
+            centre = y.mean(axis=2, keepdims=True)  # (B, A, 1, T, 2): each agent's mean over its K modes
+            scores[name].update(centre + np.float32(x) * (y - centre), batch)
     rows = score_rows(scores)
     split = {k: h.result() for k, h in headroom.items()}
     args.out.parent.mkdir(parents=True, exist_ok=True)

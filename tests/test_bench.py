@@ -56,3 +56,13 @@ def test_compare_graphs_uses_at_most_ten_blocks():
     bench.compare_graphs(_Recorder("new", calls), _Recorder("old", calls), {"pose": np.zeros((1, 3, 3))}, 1000)
     assert calls.count("new") == calls.count("old") == 1000 + bench.COMPARE_BLOCKS
     assert len(_runs(calls)) == bench.COMPARE_BLOCKS + 1  # blocks of one graph meet in pairs after the first
+
+
+def test_a_missing_previous_baseline_is_refused_before_any_work(tmp_path):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    bench.register(parser.add_subparsers())
+    args = parser.parse_args(["bench", "--previous-baseline", str(tmp_path / "nope.onnx"), "--data-root", "/none"])
+    with pytest.raises(SystemExit, match="--previous-baseline .*nope.onnx: no such file"):
+        args.func(args)

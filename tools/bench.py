@@ -99,6 +99,8 @@ def session(path: str | Path, profile_prefix: str = "") -> Any:
 def run(args: argparse.Namespace) -> int:
     from tools.client_cli import load_scenes
 
+    if args.previous_baseline and not Path(args.previous_baseline).is_file():
+        raise SystemExit(f"--previous-baseline {args.previous_baseline}: no such file")
     scenes = load_scenes(args.data_root, args.recording, args.scenes, args.cache_dir)
     feeds = refiner_feeds(scenes, args.model_dir)
     sess = session(Path(args.model_dir) / "refiner.onnx")
@@ -138,7 +140,14 @@ def run(args: argparse.Namespace) -> int:
     if previous:  # the first one at 10 agents, as before
         report["vs_previous"] = {**by_agents[previous[0]][str(TYPICAL_AGENTS)], "previous": previous[0]}
     report["batch_of_8"] = batch_vs_single(sess, names, feeds, BATCH_OF, args.iters)
-    report["predict"] = predict_latency(session(Path(args.model_dir) / "baseline.onnx"), sess, typical, args.iters)
+    baseline = session(Path(args.model_dir) / "baseline.onnx")
+    report["predict"] = predict_latency(baseline, sess, typical, args.iters)
+    if args.previous_baseline:  # the baseline's graph against an earlier export, at every agent count
+        other = session(args.previous_baseline)
+        report["baseline_vs_previous_by_agents"] = {
+            "previous": args.previous_baseline,
+            **{str(n): compare_graphs(baseline, other, resize_agents(feeds[0], n), args.iters) for n in AGENT_COUNTS},
+        }
     report["matmul"] = matmul_efficiency(Path(args.model_dir) / "refiner.onnx", typical)
     text = json.dumps(report, indent=2)
     if args.report:
@@ -306,6 +315,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="ONNX",
         help="more earlier refiner.onnx files to time against this one (e.g. the last release's, from git); "
         "every previous graph is compared at every agent count (vs_previous_by_agents)",
+    )
+    p.add_argument(
+        "--previous-baseline",
+        metavar="ONNX",
+        help="an earlier baseline.onnx timed against --model-dir's at every agent count, in blocks as the "
+        "refiner graphs are (baseline_vs_previous_by_agents)",
     )
     p.add_argument("--report", help="write the JSON report here")
     p.set_defaults(func=run)

@@ -160,3 +160,35 @@ def test_nearest_lanes_keep_index_order_on_exact_ties_at_any_distance(far):
     lanes = torch.stack([lane + 50.0, lane, lane, lane, lane.flip(0), lane])[None]  # lanes 1..5 tie
     idx, dist, valid = gather_topk_lanes(torch.zeros(1, 1, 2), lanes, torch.ones(1, 6, dtype=torch.bool), 4)
     assert idx[0, 0].tolist() == [1, 2, 3, 4] and valid.all()
+
+
+@pytest.mark.parametrize("worlds,keys,with_node", [(1, 17, False), (6, 10, True), (3, 5, True)])
+def test_relative_attention_is_the_einsum_it_replaces(worlds: int, keys: int, with_node: bool):
+    """The batched-MatMul attention computes the definition (written as einsum) on random tensors with masks,
+    including a row with no valid key (zeros)."""
+    from model.baseline.layers import RelativeAttention
+    from model.nn.attention import masked_softmax
+
+    torch.manual_seed(0)
+    att = RelativeAttention(32, 4).eval()
+    b, a = 2, 4
+    x = torch.randn(b, worlds, a, 32)
+    pair = torch.randn(b, a, keys, 32)
+    node = torch.randn(b, worlds, keys, 32) if with_node else None
+    mask = torch.rand(b, a, keys) > 0.4
+    mask[0, 1] = False  # no valid key
+    with torch.no_grad():
+        got = att(x, pair, mask, node)
+        q = att._split(att.q(x)) * att.d**-0.5
+        kp, vp = att._split(att.k_pair(pair)), att._split(att.v_pair(pair))
+        logits = torch.einsum("bwihd,bijhd->bwhij", q, kp)
+        if node is not None:
+            kn, vn = att._split(att.k_node(node)), att._split(att.v_node(node))
+            logits = logits + torch.einsum("bwihd,bwjhd->bwhij", q, kn)
+        w = masked_softmax(logits, mask.unsqueeze(1).unsqueeze(2))
+        out = torch.einsum("bwhij,bijhd->bwihd", w, vp)
+        if node is not None:
+            out = out + torch.einsum("bwhij,bwjhd->bwihd", w, vn)
+        want = att.out(out.flatten(-2))
+    assert got.shape == (b, worlds, a, 32)
+    torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-6)
