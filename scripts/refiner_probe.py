@@ -11,6 +11,8 @@ what a refiner checkpoint does to the baseline's modes, beyond one number.
 
     .venv/bin/python scripts/refiner_probe.py --data-root <validation recordings> --checkpoint artifacts/refiner.pt \
         --passes 3 --gains 0.5,0.75,1.25,1.5 --out artifacts/probes/refiner_probe_val.json
+    .venv/bin/python scripts/refiner_probe.py --data-root <validation recordings> --checkpoint artifacts/refiner.pt \
+        --spreads 0.8,0.9,1.1,1.2,1.5 --out artifacts/probes/refiner_probe_spread_val.json
 """
 
 from __future__ import annotations
@@ -87,8 +89,8 @@ def main() -> int:
     args = p.parse_args()
     if args.passes < 1:
         p.error("--passes must be >= 1")
-    gains = [float(g) for g in args.gains.split(",") if g]
-    spreads = [float(x) for x in args.spreads.split(",") if x]
+    gains = list(dict.fromkeys(float(g) for g in args.gains.split(",") if g))  # a repeated value scores once
+    spreads = list(dict.fromkeys(float(x) for x in args.spreads.split(",") if x))
     torch.set_num_threads(args.threads)
     recs = val_recordings(args.data_root)
     ds = SceneDataset(args.cache_dir, recs, data_root=args.data_root)

@@ -7,8 +7,9 @@ Input modes come from the shipped baseline ONNX. Both runtimes use one thread.
 
 Ratios measured in the same process, so that they survive machine-to-machine noise: this graph vs earlier ones
 (`--previous`, `--also-previous`, at every agent count), a batch of 8 real scenes of similar size vs the same
-scenes one at a time, Predict (baseline + refiner) at 10 agents, and the graph's MatMul throughput against
-`torch.matmul` of the same shapes.
+scenes one at a time, Predict (baseline + refiner) at 10 agents, the baseline's graph vs an earlier one
+(`--previous-baseline`, at every agent count), and the graph's MatMul throughput against `torch.matmul` of the same
+shapes.
 """
 
 from __future__ import annotations
@@ -144,9 +145,10 @@ def run(args: argparse.Namespace) -> int:
     report["predict"] = predict_latency(baseline, sess, typical, args.iters)
     if args.previous_baseline:  # the baseline's graph against an earlier export, at every agent count
         other = session(args.previous_baseline)
-        report["baseline_vs_previous_by_agents"] = {
-            "previous": args.previous_baseline,
-            **{str(n): compare_graphs(baseline, other, resize_agents(feeds[0], n), args.iters) for n in AGENT_COUNTS},
+        report["baseline_vs_previous_by_agents"] = {  # the same shape as vs_previous_by_agents
+            args.previous_baseline: {
+                str(n): compare_graphs(baseline, other, resize_agents(feeds[0], n), args.iters) for n in AGENT_COUNTS
+            }
         }
     report["matmul"] = matmul_efficiency(Path(args.model_dir) / "refiner.onnx", typical)
     text = json.dumps(report, indent=2)
@@ -171,11 +173,11 @@ MIN_PER_BLOCK = 10  # timed runs per block, at least (fewer blocks for small --i
 
 
 def compare_graphs(current: Any, previous: Any, f: dict[str, np.ndarray], iters: int) -> dict[str, float]:
-    """p50 (ms) of two refiner graphs on the same scene, `iters` timed runs each, in blocks of runs of one graph
-    with the graphs taking turns: both see the same machine, and each runs as a serving worker runs it, again
-    and again with its own weights and buffers in the cache (alternating run by run makes every run start from
-    the other graph's, which hides differences of a few per cent). Every block starts with one untimed run, and
-    the graph that goes first alternates between blocks."""
+    """p50 (ms) of two graphs of one model (two refiners or two baselines) on the same scene, `iters` timed runs
+    each, in blocks of runs of one graph with the graphs taking turns: both see the same machine, and each runs as
+    a serving worker runs it, again and again with its own weights and buffers in the cache (alternating run by run
+    makes every run start from the other graph's, which hides differences of a few per cent). Every block starts
+    with one untimed run, and the graph that goes first alternates between blocks."""
     pairs = [(current, _feed(current, f)), (previous, _feed(previous, f))]
     blocks = max(1, min(COMPARE_BLOCKS, iters // MIN_PER_BLOCK))
     sizes = [iters // blocks + (1 if b < iters % blocks else 0) for b in range(blocks)]
@@ -320,7 +322,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--previous-baseline",
         metavar="ONNX",
         help="an earlier baseline.onnx timed against --model-dir's at every agent count, in blocks as the "
-        "refiner graphs are (baseline_vs_previous_by_agents)",
+        "refiner graphs are (baseline_vs_previous_by_agents); unlike --previous, a missing file is an error",
     )
     p.add_argument("--report", help="write the JSON report here")
     p.set_defaults(func=run)

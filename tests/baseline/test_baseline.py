@@ -162,16 +162,19 @@ def test_nearest_lanes_keep_index_order_on_exact_ties_at_any_distance(far):
     assert idx[0, 0].tolist() == [1, 2, 3, 4] and valid.all()
 
 
-@pytest.mark.parametrize("worlds,keys,with_node", [(1, 17, False), (6, 10, True), (3, 5, True)])
+@pytest.mark.parametrize(
+    "worlds,keys,with_node", [(1, 17, False), (1, 5, True), (6, 10, True), (6, 17, False), (5, 7, True)]
+)
 def test_relative_attention_is_the_einsum_it_replaces(worlds: int, keys: int, with_node: bool):
     """The batched-MatMul attention computes the definition (written as einsum) on random tensors with masks,
-    including a row with no valid key (zeros)."""
+    including a row with no valid key; every axis has its own size (B 2, A 3, heads 2, head width 16, worlds and
+    keys as given), so a wrong permute fails on shape or value, never broadcasts silently."""
     from model.baseline.layers import RelativeAttention
     from model.nn.attention import masked_softmax
 
     torch.manual_seed(0)
-    att = RelativeAttention(32, 4).eval()
-    b, a = 2, 4
+    att = RelativeAttention(32, 2).eval()
+    b, a = 2, 3
     x = torch.randn(b, worlds, a, 32)
     pair = torch.randn(b, a, keys, 32)
     node = torch.randn(b, worlds, keys, 32) if with_node else None
