@@ -1,4 +1,5 @@
-"""`srefiner train-refiner` (one run) and `srefiner ablations` (one run per topology variant)."""
+"""`srefiner train-refiner` (one run), `srefiner ablations` (one run per topology variant) and `srefiner
+truncate-refiner` (a trained refiner cut to its first iterations)."""
 
 from __future__ import annotations
 
@@ -32,6 +33,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     a.add_argument("--topologies", nargs="+", choices=TOPOLOGIES, default=list(TOPOLOGIES))
     a.add_argument("--out", dest="out_dir", default="runs/ablations")
     a.set_defaults(func=ablations_cli)
+    t = subparsers.add_parser(
+        "truncate-refiner",
+        help="a refiner checkpoint cut to its first N iterations (model.refiner.truncate): a cheaper graph whose "
+        "output is the original's N-th iteration, to export or fine-tune",
+    )
+    t.add_argument("--checkpoint", type=Path, required=True, help="a refiner checkpoint (best.pt, last.pt, refiner.pt)")
+    t.add_argument("--iters", type=int, required=True, help="iterations to keep, 1 .. the checkpoint's")
+    t.add_argument("--out", type=Path, required=True, help="the cut checkpoint (.pt)")
+    t.set_defaults(func=truncate_cli)
 
 
 def _overrides(args: argparse.Namespace) -> dict[str, object]:
@@ -64,4 +74,17 @@ def ablations_cli(args: argparse.Namespace) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(table, indent=2))
     print(f"wrote {out}")
+    return 0
+
+
+def truncate_cli(args: argparse.Namespace) -> int:
+    from model.harness import load_checkpoint, save_checkpoint
+    from model.refiner.truncate import truncated
+
+    try:
+        cut = truncated(load_checkpoint(args.checkpoint), args.iters)
+    except (ValueError, FileNotFoundError) as e:
+        raise SystemExit(f"truncate-refiner: {e}") from e
+    save_checkpoint(args.out, cut["config"], cut["state_dict"], cut["meta"])
+    print(f"{args.checkpoint} -> {args.out}: {args.iters} of {cut['meta']['truncated']['from_iters']} iterations")
     return 0
