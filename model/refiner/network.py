@@ -330,6 +330,8 @@ def build_from_checkpoint(
         "refiner_config": asdict(cfg),
         "training_run": _training_run(state["meta"].get("train_config") or {}),
     }
+    if "truncated" in state["meta"]:  # `srefiner truncate-refiner`: the first iterations of a trained refiner
+        meta["truncated"] = state["meta"]["truncated"]
     return ExportWrapper(model).eval(), meta
 
 

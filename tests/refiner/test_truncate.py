@@ -23,7 +23,8 @@ def _checkpoint(**kw) -> dict:
     net = SRefiner(cfg).eval()
     with torch.no_grad():  # distinct iteration embeddings, so a wrong row would change the output
         net.iter_embed.copy_(torch.randn_like(net.iter_embed))
-    return {"config": asdict(cfg), "state_dict": net.state_dict(), "meta": {"epoch": 7}}
+    meta = {"epoch": 7, "best": 0.5, "train_config": {"lr": 1e-4}}
+    return {"config": asdict(cfg), "state_dict": net.state_dict(), "meta": meta}
 
 
 @pytest.mark.parametrize("keep", [1, 2])
@@ -41,7 +42,8 @@ def test_a_cut_refiner_outputs_the_originals_first_iterations_bit_for_bit(real_i
     torch.testing.assert_close(got, want[:keep], rtol=0, atol=0)
     assert (want[keep] - want[keep - 1]).abs().amax() > 0  # the dropped iteration did change the modes
     assert cut["meta"]["truncated"] == {"from_iters": 3, "iters": keep}
-    assert cut["meta"]["lineage"][-1]["epoch"] == 7
+    assert cut["meta"]["epoch"] == 7 and cut["meta"]["train_config"] == {"lr": 1e-4}  # the run's record is kept
+    assert "best" not in cut["meta"]  # the original's validation figure was its last iteration's
 
 
 @pytest.mark.parametrize(("keep", "kw"), [(0, {}), (4, {}), (1, {"shared_iterations": True}), (1, {"segments": 3})])
