@@ -153,7 +153,7 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     return ckpt
 
 
-LINEAGE_KEYS = ("epoch", "step", "train_seconds", "best", "train_config")
+LINEAGE_KEYS = ("epoch", "step", "train_seconds", "best", "train_config", "truncated")
 
 
 def lineage_of(ckpt: dict[str, Any]) -> list[dict[str, Any]]:

@@ -36,7 +36,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t = subparsers.add_parser(
         "truncate-refiner",
         help="a refiner checkpoint cut to its first N iterations (model.refiner.truncate): a cheaper graph whose "
-        "output is the original's N-th iteration, to export or fine-tune",
+        "output is the original's N-th iteration, to export or fine-tune (train-refiner --set "
+        "init_checkpoint=<it> --set iters=N)",
     )
     t.add_argument("--checkpoint", type=Path, required=True, help="a refiner checkpoint (best.pt, last.pt, refiner.pt)")
     t.add_argument("--iters", type=int, required=True, help="iterations to keep, 1 .. the checkpoint's")

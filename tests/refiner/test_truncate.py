@@ -8,12 +8,21 @@ from dataclasses import asdict
 import pytest
 import torch
 
-from model.harness import load_checkpoint, save_checkpoint
+from model.harness import lineage_of, load_checkpoint, save_checkpoint
 from model.refiner import commands
 from model.refiner.config import RefinerConfig, refiner_config_from_dict
-from model.refiner.network import SRefiner
+from model.refiner.network import SRefiner, build_from_checkpoint
 from model.refiner.train import INPUTS
 from model.refiner.truncate import truncated
+
+META = {
+    "epoch": 7,
+    "step": 70,
+    "best": 0.5,
+    "train_config": {"lr": 1e-4},
+    "lineage": [{"step": 3}],
+    "train_state": {"optimizer": {}},
+}
 
 
 def _checkpoint(**kw) -> dict:
@@ -23,13 +32,22 @@ def _checkpoint(**kw) -> dict:
     net = SRefiner(cfg).eval()
     with torch.no_grad():  # distinct iteration embeddings, so a wrong row would change the output
         net.iter_embed.copy_(torch.randn_like(net.iter_embed))
-    meta = {"epoch": 7, "best": 0.5, "train_config": {"lr": 1e-4}}
-    return {"config": asdict(cfg), "state_dict": net.state_dict(), "meta": meta}
+    return {"config": asdict(cfg), "state_dict": net.state_dict(), "meta": dict(META)}
 
 
-@pytest.mark.parametrize("keep", [1, 2])
-def test_a_cut_refiner_outputs_the_originals_first_iterations_bit_for_bit(real_inputs, keep):
-    ckpt = _checkpoint()
+@pytest.mark.parametrize(
+    ("keep", "kw"),
+    [
+        (1, {}),
+        (2, {}),
+        (1, {"topology": "full"}),  # the topology recomputed from the previous iteration's output
+        (2, {"shared_iterations": True}),
+        (2, {"segments": 3}),
+        (1, {"scale_head": True, "loss_scale": True, "layers_per_iter": 2, "delta_frame": "path"}),
+    ],
+)
+def test_a_cut_refiner_outputs_the_originals_first_iterations_bit_for_bit(real_inputs, keep, kw):
+    ckpt = _checkpoint(**kw)
     full = SRefiner(refiner_config_from_dict(ckpt["config"])).eval()
     full.load_state_dict(ckpt["state_dict"])
     cut = truncated(ckpt, keep)
@@ -41,18 +59,28 @@ def test_a_cut_refiner_outputs_the_originals_first_iterations_bit_for_bit(real_i
     assert got.shape[0] == keep and cut["config"]["iters"] == keep
     torch.testing.assert_close(got, want[:keep], rtol=0, atol=0)
     assert (want[keep] - want[keep - 1]).abs().amax() > 0  # the dropped iteration did change the modes
-    assert cut["meta"]["truncated"] == {"from_iters": 3, "iters": keep}
-    assert cut["meta"]["epoch"] == 7 and cut["meta"]["train_config"] == {"lr": 1e-4}  # the run's record is kept
-    assert "best" not in cut["meta"]  # the original's validation figure was its last iteration's
 
 
-@pytest.mark.parametrize(("keep", "kw"), [(0, {}), (4, {}), (1, {"shared_iterations": True}), (1, {"segments": 3})])
-def test_impossible_cuts_are_refused(keep, kw):
-    with pytest.raises(ValueError, match="iters must be|can be cut"):
-        truncated(_checkpoint(**kw), keep)
+def test_the_cut_keeps_the_training_record_and_says_what_was_cut():
+    cut = truncated(_checkpoint(), 2)
+    meta = cut["meta"]
+    assert {k: meta[k] for k in ("epoch", "step", "train_config", "lineage")} == {
+        k: META[k] for k in ("epoch", "step", "train_config", "lineage")
+    }
+    assert "best" not in meta and "train_state" not in meta  # the figure was the 3rd output's; no optimiser
+    assert meta["truncated"] == {"from_iters": 3, "iters": 2}
+    again = truncated(cut, 1)  # a cut of a cut names the original's iterations
+    assert again["meta"]["truncated"] == {"from_iters": 3, "iters": 1}
+    assert lineage_of(again)[-1]["truncated"] == {"from_iters": 3, "iters": 1}  # a fine-tune of it records the cut
 
 
-def test_the_cli_writes_a_loadable_checkpoint_and_refuses_a_bad_one(tmp_path):
+@pytest.mark.parametrize("keep", [0, 4])
+def test_impossible_cuts_are_refused(keep):
+    with pytest.raises(ValueError, match="iters must be in 1..3"):
+        truncated(_checkpoint(), keep)
+
+
+def test_the_cli_writes_a_checkpoint_whose_export_metadata_names_the_cut(tmp_path):
     ckpt = _checkpoint()
     save_checkpoint(tmp_path / "r.pt", ckpt["config"], ckpt["state_dict"], ckpt["meta"])
     parser = argparse.ArgumentParser()
@@ -62,6 +90,8 @@ def test_the_cli_writes_a_loadable_checkpoint_and_refuses_a_bad_one(tmp_path):
     args = parser.parse_args([*common, "1"])
     assert args.func(args) == 0
     assert load_checkpoint(out)["config"]["iters"] == 1
+    _, sidecar = build_from_checkpoint(out)
+    assert sidecar["truncated"] == {"from_iters": 3, "iters": 1} and sidecar["refiner_config"]["iters"] == 1
     bad = parser.parse_args([*common, "5"])
     with pytest.raises(SystemExit, match="iters must be in 1..3"):
         bad.func(bad)
