@@ -133,10 +133,7 @@ def run(args: argparse.Namespace) -> int:
     report["batched"] = _batched(sess, names, feeds, args.batch, args.iters)
     typical = resize_agents(feeds[0], TYPICAL_AGENTS)
     previous = [str(p) for p in [args.previous, *args.also_previous] if p and Path(p).is_file()]
-    by_agents = {
-        p: {str(n): compare_graphs(sess, other, resize_agents(feeds[0], n), args.iters) for n in AGENT_COUNTS}
-        for p, other in ((p, session(p)) for p in previous)
-    }
+    by_agents = {p: by_agent_count(sess, session(p), feeds[0], args.iters) for p in previous}
     report["vs_previous_by_agents"] = by_agents
     if previous:  # the first one at 10 agents, as before
         report["vs_previous"] = {**by_agents[previous[0]][str(TYPICAL_AGENTS)], "previous": previous[0]}
@@ -145,10 +142,8 @@ def run(args: argparse.Namespace) -> int:
     report["predict"] = predict_latency(baseline, sess, typical, args.iters)
     if args.previous_baseline:  # the baseline's graph against an earlier export, at every agent count
         other = session(args.previous_baseline)
-        report["baseline_vs_previous_by_agents"] = {  # the same shape as vs_previous_by_agents
-            args.previous_baseline: {
-                str(n): compare_graphs(baseline, other, resize_agents(feeds[0], n), args.iters) for n in AGENT_COUNTS
-            }
+        report["baseline_vs_previous_by_agents"] = {
+            args.previous_baseline: by_agent_count(baseline, other, feeds[0], args.iters)
         }
     report["matmul"] = matmul_efficiency(Path(args.model_dir) / "refiner.onnx", typical)
     text = json.dumps(report, indent=2)
@@ -170,6 +165,11 @@ def _feed(sess: Any, f: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 COMPARE_BLOCKS = 10  # compare_graphs: at most this many blocks per graph
 MIN_PER_BLOCK = 10  # timed runs per block, at least (fewer blocks for small --iters)
+
+
+def by_agent_count(current: Any, previous: Any, f: dict[str, np.ndarray], iters: int) -> dict[str, dict[str, float]]:
+    """`compare_graphs` of two graphs on scene `f` resized to each of AGENT_COUNTS, keyed by the count."""
+    return {str(n): compare_graphs(current, previous, resize_agents(f, n), iters) for n in AGENT_COUNTS}
 
 
 def compare_graphs(current: Any, previous: Any, f: dict[str, np.ndarray], iters: int) -> dict[str, float]:
