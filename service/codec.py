@@ -1,7 +1,8 @@
 """Proto <-> numpy: per-scene validation and decoding, padded batches, response encoding.
 
-Per-agent packed fields are read with one `np.array` per field and scene (no per-float Python work);
-lanes of any length are cut and resampled for all lanes of a scene at once.
+Per-agent fields are read as columns and results written from arrays (`service.wire`: packed payloads as
+bytes, no per-float Python work); lanes of any length are cut and resampled for all lanes of a scene
+at once.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from model import io_spec
+from service import wire
 from service._proto import refiner_pb2 as pb
 from service.lane_cache import LaneCache, lanes_key
 
@@ -61,14 +63,14 @@ def _first_bad(bad_rows: np.ndarray) -> int:
     return int(np.flatnonzero(bad_rows)[0])
 
 
-def _packed(agents: Sequence[pb.Agent], field: str, width: int, path: str, what: str) -> np.ndarray:
-    """(A, width) float32 from one packed field of every agent; raises Invalid on length or finiteness."""
-    lengths = np.fromiter((len(getattr(a, field)) for a in agents), dtype=np.int64, count=len(agents))
+def _packed(col: wire.Repeated, field: str, width: int, path: str, what: str, rows: np.ndarray) -> np.ndarray:
+    """(len(rows), width) float32 of one repeated field of the agents `rows` (their values are all of `col`'s:
+    every other agent has none); raises Invalid on length."""
+    lengths = col.counts[rows]
     if (lengths != width).any():
-        i = _first_bad(lengths != width)
-        raise Invalid([(f"{path}.agents[{i}].{field}", _length_message(field, int(lengths[i]), width, what))])
-    arr = np.array([getattr(a, field) for a in agents], dtype=np.float32).reshape(len(agents), width)
-    return arr
+        i = int(rows[_first_bad(lengths != width)])
+        raise Invalid([(f"{path}.agents[{i}].{field}", _length_message(field, int(col.counts[i]), width, what))])
+    return col.values.reshape(len(rows), width)
 
 
 def _length_message(field: str, got: int, want: int, what: str) -> str:
@@ -104,18 +106,22 @@ def _packed_name(field: str, index_div: int) -> Callable[[int], str]:
     return lambda col: f"{field}[{col // index_div}]"
 
 
-def _check_sizes(agents: Sequence[pb.Agent], path: str) -> None:
+def _check_sizes(cols: wire.SceneColumns, path: str) -> None:
     """Optional length / width: finite, > 0 and <= MAX_SIZE_M where set."""
-    violations = []
-    for i, a in enumerate(agents):
-        for name in ("length", "width"):
-            if a.HasField(name) and not 0.0 < getattr(a, name) <= MAX_SIZE_M:  # NaN fails the comparison
-                violations.append((f"{path}.agents[{i}].{name}", f"must be in (0, {MAX_SIZE_M:g}] m"))
-    if violations:
-        raise Invalid(violations[:MAX_VIOLATIONS])
+    if not (cols.has_length.any() or cols.has_width.any()):
+        return
+    size = np.stack([cols.length, cols.width], 1)
+    bad = np.stack([cols.has_length, cols.has_width], 1) & ~((size > 0.0) & (size <= MAX_SIZE_M))  # NaN fails
+    if bad.any():
+        raise Invalid(
+            [
+                (f"{path}.agents[{i}].{('length', 'width')[j]}", f"must be in (0, {MAX_SIZE_M:g}] m")
+                for i, j in np.argwhere(bad)[:MAX_VIOLATIONS]
+            ]
+        )
 
 
-def check_probs(values: Sequence[float], field: str) -> None:
+def check_probs(values: Sequence[float] | np.ndarray, field: str) -> None:
     """Optional mode probabilities: none, or K finite values in [0, 1]."""
     if not len(values):
         return
@@ -127,69 +133,87 @@ def check_probs(values: Sequence[float], field: str) -> None:
         raise Invalid([(f"{field}[{_first_bad(~ok)}]", "must be a finite probability in [0, 1]")])
 
 
+def _check_agent_probs(col: wire.Repeated, path: str) -> None:
+    """Every agent's optional mode probabilities (`check_probs`), the first bad agent named."""
+    if not col.counts.any():
+        return
+    agent_of = np.repeat(np.arange(len(col.counts)), col.counts)
+    bad_value = ~((col.values >= 0.0) & (col.values <= 1.0))  # NaN fails both
+    bad = (col.counts != 0) & (col.counts != K)
+    bad[agent_of[bad_value]] = True
+    if bad.any():
+        i = _first_bad(bad)
+        start = int(col.counts[:i].sum())
+        check_probs(col.values[start : start + col.counts[i]], f"{path}.agents[{i}].mode_probs")
+
+
 def _agents(
-    scene: pb.Scene, path: str, need_modes: bool, need_history: bool
+    cols: wire.SceneColumns, path: str, need_modes: bool, need_history: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
-    agents = scene.agents
-    n = len(agents)
+    n = cols.count
     if n == 0:
         raise Invalid([(f"{path}.agents", "empty scene: at least one agent is required")])
     if n > io_spec.MAX_AGENTS:
         raise Invalid([(f"{path}.agents", f"{n} agents > limit {io_spec.MAX_AGENTS}")])
-    ids = np.fromiter((a.id for a in agents), dtype=np.int64, count=n)
-    uniq, counts = np.unique(ids, return_counts=True)
-    if (counts > 1).any():
+    ids = cols.ids
+    if len(set(ids.tolist())) < n:
+        uniq, counts = np.unique(ids, return_counts=True)
         dup = uniq[counts > 1][0]
         i = int(np.flatnonzero(ids == dup)[1])
         raise Invalid([(f"{path}.agents[{i}].id", f"duplicate agent id {dup}")])
-    pose = np.array([(a.x, a.y, a.heading) for a in agents], dtype=np.float32)
+    pose = cols.pose
     _check_values(pose, path, POSE_FIELDS.__getitem__)  # x, y, heading: the proto field names
-    _check_sizes(agents, path)
-    for i, a in enumerate(agents):
-        check_probs(a.mode_probs, f"{path}.agents[{i}].mode_probs")
+    _check_sizes(cols, path)
+    _check_agent_probs(cols.lists["mode_probs"], path)
     modes = None
+    everyone = np.arange(n)
     if need_modes:
-        flat = _packed(agents, "modes_xy", MODE_FLOATS, path, f"K*T*2 = {K}*{T}*2 for Refine")
+        what = f"K*T*2 = {K}*{T}*2 for Refine"
+        flat = _packed(cols.lists["modes_xy"], "modes_xy", MODE_FLOATS, path, what, everyone)
         _check_values(flat, path, _packed_name("modes_xy", T * 2))
         modes = flat.reshape(n, K, T, 2)
     # Predict needs every agent's history; Refine reads it where sent (an agent without it gets only its present
     # pose as history, which the refiner was trained to handle).
-    hist_xy, hist_mask = _history(agents, path, pose, required=need_history)
+    hist_xy, hist_mask = _history(cols, path, pose, required=need_history)
     return ids, pose, modes, hist_xy, hist_mask
 
 
-def _history(agents: Sequence[pb.Agent], path: str, pose: np.ndarray, required: bool) -> tuple[np.ndarray, ...]:
-    n = len(agents)
-    has = np.fromiter((len(a.history_xy) > 0 for a in agents), dtype=bool, count=n)
-    if required and not has.all():
+def _history(cols: wire.SceneColumns, path: str, pose: np.ndarray, required: bool) -> tuple[np.ndarray, ...]:
+    n = cols.count
+    xy, flags = cols.lists["history_xy"], cols.lists["history_valid"]
+    has = xy.counts > 0
+    everyone = bool(has.all())
+    if required and not everyone:
         i = _first_bad(~has)
         raise Invalid([(f"{path}.agents[{i}].history_xy", f"required by Predict: H*2 = {H * 2} floats")])
-    hist_xy = np.zeros((n, H, 2), np.float32)
-    hist_mask = np.zeros((n, H), bool)
-    hist_xy[:, -1] = pose[:, :2]
-    hist_mask[:, -1] = True
+    present_only = np.zeros((n, H, 2), np.float32), np.zeros((n, H), bool)
+    present_only[0][:, -1], present_only[1][:, -1] = pose[:, :2], True
     if not has.any():
-        return hist_xy, hist_mask
-    sub = [a for a, h in zip(agents, has, strict=True) if h]
-    rows = np.flatnonzero(has)
-    flat = _packed(sub, "history_xy", H * 2, path, f"H*2 = {H}*2")  # row indices refer to `sub`
-    valid = np.ones((len(sub), H), bool)
-    vlen = np.fromiter((len(a.history_valid) for a in sub), dtype=np.int64, count=len(sub))
+        return present_only
+    rows = np.arange(n) if everyone else np.flatnonzero(has)
+    flat = _packed(xy, "history_xy", H * 2, path, f"H*2 = {H}*2", rows).reshape(-1, H, 2)
+    vlen = flags.counts[rows]  # the flags of agents without history are not read
     if ((vlen != 0) & (vlen != H)).any():
         i = int(rows[_first_bad((vlen != 0) & (vlen != H))])
         raise Invalid([(f"{path}.agents[{i}].history_valid", f"expected {H} booleans or none")])
-    if (vlen == H).any():
-        valid[vlen == H] = np.array([a.history_valid for a, v in zip(sub, vlen, strict=True) if v == H], bool)
+    if everyone and (vlen == H).all():
+        valid = flags.values.reshape(n, H)
+    else:
+        valid = np.ones((len(rows), H), bool)
+        starts = (np.cumsum(flags.counts) - flags.counts)[rows[vlen == H]]
+        valid[vlen == H] = flags.values[starts[:, None] + np.arange(H)]
     if not valid[:, -1].all():
         i = int(rows[_first_bad(~valid[:, -1])])
         raise Invalid([(f"{path}.agents[{i}].history_valid[{H - 1}]", "the present step must be valid")])
-    flat = np.where(np.repeat(valid, 2, axis=1), flat, 0.0).astype(np.float32)
+    flat = np.where(valid[..., None], flat, np.float32(0.0))  # invalid steps are not read, whatever they hold
     try:
-        _check_values(flat, path, _packed_name("history_xy", 2))
+        _check_values(flat.reshape(-1, H * 2), path, _packed_name("history_xy", 2))
     except Invalid as e:  # re-index rows of `sub` to agent indices
         raise Invalid([(_reindex(f, rows), d) for f, d in e.violations]) from None
-    hist_xy[rows] = flat.reshape(-1, H, 2)
-    hist_mask[rows] = valid
+    if everyone:
+        return flat, valid
+    hist_xy, hist_mask = present_only
+    hist_xy[rows], hist_mask[rows] = flat, valid
     return hist_xy, hist_mask
 
 
@@ -241,10 +265,12 @@ def _lanes(scene: pb.Scene, path: str) -> tuple[np.ndarray, np.ndarray]:
     return pieces.astype(np.float32), attr[lane_of_piece]
 
 
-def _cached_lanes(scene: pb.Scene, path: str, cache: LaneCache | None) -> tuple[np.ndarray, np.ndarray]:
+def _cached_lanes(
+    scene: pb.Scene, serialized: list[bytes], path: str, cache: LaneCache | None
+) -> tuple[np.ndarray, np.ndarray]:
     if cache is None or not scene.lanes:
         return _lanes(scene, path)
-    key = lanes_key(scene.lanes)
+    key = lanes_key(serialized)
     hit = cache.get(key)
     return hit if hit is not None else cache.put(key, _lanes(scene, path))  # Invalid lanes are never stored
 
@@ -335,8 +361,9 @@ def decode_scene(
     bytes decoded before are reused (read-only arrays)."""
     path = f"scenes[{index}]"
     check_probs(scene.mode_probs, f"{path}.mode_probs")
-    ids, pose, modes, hist_xy, hist_mask = _agents(scene, path, need_modes, need_history)
-    lanes, lane_attr = _cached_lanes(scene, path, lane_cache)
+    cols = wire.scene_columns(scene)
+    ids, pose, modes, hist_xy, hist_mask = _agents(cols, path, need_modes, need_history)
+    lanes, lane_attr = _cached_lanes(scene, cols.lanes, path, lane_cache)
     return SceneArrays(ids, pose, modes, hist_xy, hist_mask, lanes, lane_attr)
 
 
@@ -382,17 +409,5 @@ def status(code: int, message: str = "", violations: Sequence[tuple[str, str]] =
 def encode_result(
     res: pb.SceneResult, ids: np.ndarray, refined: np.ndarray, baseline: np.ndarray | None = None
 ) -> None:
-    """Fill `res` with one AgentResult per agent; refined/baseline (A, K, T, 2)."""
-    n = len(ids)
-    ref_rows = refined.reshape(n, -1).tolist()
-    id_list = ids.tolist()
-    if baseline is None:
-        res.agents.extend([pb.AgentResult(id=i, refined_xy=r) for i, r in zip(id_list, ref_rows, strict=True)])
-    else:
-        base_rows = baseline.reshape(n, -1).tolist()
-        res.agents.extend(
-            [
-                pb.AgentResult(id=i, refined_xy=r, baseline_xy=q)
-                for i, r, q in zip(id_list, ref_rows, base_rows, strict=True)
-            ]
-        )
+    """Fill `res` with one AgentResult per agent; refined/baseline (A, K, T, 2) (written as wire bytes)."""
+    res.MergeFromString(wire.scene_result_agents(ids, refined, baseline))

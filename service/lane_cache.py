@@ -16,18 +16,15 @@ from collections.abc import Sequence
 import numpy as np
 
 from service import metrics as m
-from service._proto import refiner_pb2 as pb
 
 Decoded = tuple[np.ndarray, np.ndarray]
 
 
-def lanes_key(lanes: Sequence[pb.Lane]) -> bytes:
-    """Digest of the lanes' wire bytes (order matters: the pieces keep the request's lane order)."""
-    h = hashlib.blake2b(digest_size=16)
-    for ln in lanes:
-        b = ln.SerializeToString()
-        h.update(len(b).to_bytes(4, "little"))  # length-prefixed: no two lane lists share a byte stream
-        h.update(b)
+def lanes_key(lanes: Sequence[bytes]) -> bytes:
+    """Digest of the serialized `Lane`s (`service.wire.SceneColumns.lanes`); order matters: the pieces keep the
+    request's lane order."""
+    h = hashlib.blake2b(np.array([len(b) for b in lanes], "<u4").tobytes(), digest_size=16)  # with the lengths,
+    h.update(b"".join(lanes))  # no two lane lists share a byte stream
     return h.digest()
 
 

@@ -8,7 +8,7 @@ import pytest
 from svc_helpers import metric
 
 from model import io_spec
-from service import codec
+from service import codec, wire
 from service._proto import refiner_pb2 as pb
 from service.client import scene_to_proto
 from service.lane_cache import LaneCache, lanes_key
@@ -21,6 +21,10 @@ def _proto(scene, scene_id: str = "s") -> pb.Scene:
     return scene_to_proto(
         scene_id, scene.track_ids, scene.pose, modes, scene.hist_xy, scene.hist_mask, scene.lanes, scene.lane_attr
     )
+
+
+def _key(scene: pb.Scene) -> bytes:
+    return lanes_key(wire.scene_columns(scene).lanes)
 
 
 def _hits() -> tuple[float, float]:
@@ -48,16 +52,16 @@ def test_a_hit_returns_the_arrays_that_decoding_returns(real_scenes):
 def test_the_key_follows_the_bytes_of_every_lane(real_scenes):
     p = _proto(real_scenes[0])
     q = pb.Scene.FromString(p.SerializeToString())
-    assert lanes_key(q.lanes) == lanes_key(p.lanes)
+    assert _key(q) == _key(p)
     q.lanes[3].width = q.lanes[3].width + 0.5
-    assert lanes_key(q.lanes) != lanes_key(p.lanes)
+    assert _key(q) != _key(p)
     r = pb.Scene.FromString(p.SerializeToString())
     r.lanes[0].points_xy[0] += 1e-3
-    assert lanes_key(r.lanes) != lanes_key(p.lanes)
+    assert _key(r) != _key(p)
     s = pb.Scene.FromString(p.SerializeToString())
     s.lanes[0].CopyFrom(p.lanes[1])
     s.lanes[1].CopyFrom(p.lanes[0])  # the same lanes in another order: other pieces order, other key
-    assert lanes_key(s.lanes) != lanes_key(p.lanes)
+    assert _key(s) != _key(p)
     cache = LaneCache(8)
     a = codec.decode_scene(p, 0, True, False, cache)
     b = codec.decode_scene(q, 0, True, False, cache)
@@ -77,7 +81,7 @@ def test_invalid_lanes_are_never_stored(real_scenes):
 
 def test_least_recently_used_entries_are_evicted_and_zero_capacity_keeps_nothing(real_scenes):
     protos = [_proto(s, str(i)) for i, s in enumerate(real_scenes[:3])]
-    keys = [lanes_key(p.lanes) for p in protos]
+    keys = [_key(p) for p in protos]
     cache = LaneCache(2)
     for p in protos[:2]:
         codec.decode_scene(p, 0, True, False, cache)
