@@ -27,12 +27,13 @@ import numpy as np
 from model import io_spec, paths
 from model.cli_args import parse_settings
 from model.io_spec import ModelContract, sha256_file
+from model.onnx_reshape import fold_self_shaped_reshapes
 
 OPSET = 17
 # Semantic version of each shipped model: major = tensor contract (model/io_spec.py), minor = a retrained or
 # re-architected network, patch = the same weights re-exported. The version string adds the training data
 # and the export date as semver build metadata, e.g. "1.0.0+interaction-train.20261216".
-MODEL_SEMVER = {"baseline": "1.0.2", "refiner": "0.9.0"}
+MODEL_SEMVER = {"baseline": "1.0.3", "refiner": "0.9.1"}
 
 
 def example_inputs(
@@ -113,15 +114,18 @@ SKIPPED_SIMPLIFIER_PASSES = ("fuse_matmul_add_bias_into_gemm_batched",)
 
 def simplified(proto: Any) -> Any:
     """The graph after onnx-simplifier (constant folding of the exporter's shape arithmetic; about 1/2 fewer nodes
-    and 3-5 % less time per refiner inference on this machine), without `SKIPPED_SIMPLIFIER_PASSES`; the same
-    graph when the simplifier cannot verify its result. Parity with torch is checked on the saved file either
-    way."""
+    and 3-5 % less time per refiner inference on this machine), without `SKIPPED_SIMPLIFIER_PASSES`, then with
+    the reshapes that compute their target from their own input given constant targets
+    (`model.onnx_reshape`: 19 of the refiner's 34 dynamic reshapes, 57 fewer kernels); only the reshape pass when
+    the simplifier cannot verify its result. Parity with torch is checked on the saved file either way."""
     import onnxsim
 
     out, ok = onnxsim.simplify(proto, skipped_optimizers=list(SKIPPED_SIMPLIFIER_PASSES))
-    if not ok:
-        return proto
-    del out.graph.value_info[:]  # its intermediate shape annotations can be wrong (rank 0 for a 5-D tensor)
+    if ok:
+        del out.graph.value_info[:]  # its intermediate shape annotations can be wrong (rank 0 for a 5-D tensor)
+    else:
+        out = proto
+    fold_self_shaped_reshapes(out)
     return out
 
 

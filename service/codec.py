@@ -166,10 +166,9 @@ def _agents(
     _check_sizes(cols, path)
     _check_agent_probs(cols.lists["mode_probs"], path)
     modes = None
-    everyone = np.arange(n)
     if need_modes:
         what = f"K*T*2 = {K}*{T}*2 for Refine"
-        flat = _packed(cols.lists["modes_xy"], "modes_xy", MODE_FLOATS, path, what, everyone)
+        flat = _packed(cols.lists["modes_xy"], "modes_xy", MODE_FLOATS, path, what, np.arange(n))
         _check_values(flat, path, _packed_name("modes_xy", T * 2))
         modes = flat.reshape(n, K, T, 2)
     # Predict needs every agent's history; Refine reads it where sent (an agent without it gets only its present
@@ -208,7 +207,7 @@ def _history(cols: wire.SceneColumns, path: str, pose: np.ndarray, required: boo
     flat = np.where(valid[..., None], flat, np.float32(0.0))  # invalid steps are not read, whatever they hold
     try:
         _check_values(flat.reshape(-1, H * 2), path, _packed_name("history_xy", 2))
-    except Invalid as e:  # re-index rows of `sub` to agent indices
+    except Invalid as e:  # re-index the rows of `flat` (agents with history) to agent indices
         raise Invalid([(_reindex(f, rows), d) for f, d in e.violations]) from None
     if everyone:
         return flat, valid

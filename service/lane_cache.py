@@ -23,8 +23,9 @@ Decoded = tuple[np.ndarray, np.ndarray]
 def lanes_key(lanes: Sequence[bytes]) -> bytes:
     """Digest of the serialized `Lane`s (`service.wire.SceneColumns.lanes`); order matters: the pieces keep the
     request's lane order."""
-    h = hashlib.blake2b(np.array([len(b) for b in lanes], "<u4").tobytes(), digest_size=16)  # with the lengths,
-    h.update(b"".join(lanes))  # no two lane lists share a byte stream
+    lengths = np.array([len(b) for b in lanes], "<u4").tobytes()  # with them, no two lane lists share a byte stream
+    h = hashlib.blake2b(lengths, digest_size=16)
+    h.update(b"".join(lanes))
     return h.digest()
 
 

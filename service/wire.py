@@ -2,10 +2,10 @@
 
 A packed repeated scalar field (`repeated float modes_xy = 7`) has the same wire encoding as a `bytes` field of
 the same number. The *view* messages here are built at import from the real descriptors
-(`protos/srefiner/v1/refiner.proto`, nothing restated): the same field numbers, with every repeated scalar
-field declared `bytes`. Re-parsing a message's canonical serialization (one packed record per repeated field,
-as protobuf writes it) with its view hands over each payload as one `bytes` object, which `np.frombuffer`
-reads at C speed.
+(`protos/srefiner/v1/refiner.proto`; no field number restated): the same fields, with every repeated scalar
+field declared `bytes` (each must be packed, checked at import). Re-parsing a message's canonical
+serialization (one packed record per repeated field, as protobuf writes it) with its view hands over each
+payload as one `bytes` object, which `np.frombuffer` reads at C speed.
 
 Reading: `scene_columns` returns every agent of a parsed `Scene` as columns (scalars (A,), each repeated field
 as per-agent counts plus one flat array of all agents' values) and the lanes' serialized bytes (the lane
@@ -31,13 +31,20 @@ VIEW_PACKAGE = "srefiner.wireview"
 _F32LE = np.dtype("<f4")
 
 
+NOT_SCALAR = (F.TYPE_MESSAGE, F.TYPE_STRING, F.TYPE_BYTES, F.TYPE_GROUP)
+
+
 def _view(desc: Descriptor, name: str) -> descriptor_pb2.DescriptorProto:
     """`desc` with its repeated scalar fields declared `bytes` (same numbers; presence and oneofs kept)."""
+    scalar_lists = {f.name for f in desc.fields if f.is_repeated and f.type not in NOT_SCALAR}
+    unpacked = sorted(n for n in scalar_lists if not desc.fields_by_name[n].is_packed)
+    if unpacked:  # serialised one record per element: a bytes field would keep only the last
+        raise TypeError(f"{desc.full_name}: repeated fields {unpacked} are not packed")
     proto = descriptor_pb2.DescriptorProto()
     desc.CopyToProto(proto)
     proto.name = name
     for f in proto.field:
-        if f.label == F.LABEL_REPEATED and f.type not in (F.TYPE_MESSAGE, F.TYPE_STRING, F.TYPE_BYTES, F.TYPE_GROUP):
+        if f.name in scalar_lists:
             f.label, f.type = F.LABEL_OPTIONAL, F.TYPE_BYTES
     return proto
 
@@ -49,6 +56,7 @@ def _list_of(parent: descriptor_pb2.DescriptorProto, field: str, number: int, el
 
 
 def _view_classes() -> dict[str, Any]:
+    """The view message classes by name, in a private descriptor pool."""
     file = descriptor_pb2.FileDescriptorProto(name="srefiner/wireview.proto", package=VIEW_PACKAGE, syntax="proto3")
     file.message_type.extend([_view(pb.Agent.DESCRIPTOR, "AgentView"), _view(pb.AgentResult.DESCRIPTOR, "ResultView")])
     scene = file.message_type.add(name="SceneView")  # only what the codec reads: other fields stay unknown
@@ -109,7 +117,7 @@ def _repeated(name: str, payloads: tuple[bytes, ...]) -> Repeated:
     if len(joined) % 4:
         raise ValueError(f"{name}: packed float payload of {len(joined)} bytes")
     counts = np.fromiter(map(len, payloads), np.int64, count=len(payloads)) // 4
-    return Repeated(counts, np.frombuffer(joined, _F32LE).astype(np.float32))
+    return Repeated(counts, np.frombuffer(joined, _F32LE).astype(np.float32))  # a writeable native copy
 
 
 _LISTS = FLOAT_LISTS + BOOL_LISTS

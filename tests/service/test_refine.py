@@ -113,6 +113,9 @@ def _mutate(kind: str) -> pb.Scene:
         a.id = sc.agents[0].id
     elif kind == "history":
         del a.history_xy[-2:]
+    elif kind == "history_after_none":  # agent 0 sends none (Refine allows it), agent 1 a short one
+        del sc.agents[0].history_xy[:]
+        del a.history_xy[-2:]
     elif kind == "lane":
         del sc.lanes[0].points_xy[2:]
     elif kind == "inf_lane_width":
@@ -153,6 +156,8 @@ CASES = [
     ("empty", "scenes[1].agents", "empty scene"),
     ("duplicate", "scenes[1].agents[1].id", "duplicate"),
     ("lane", "scenes[1].lanes[0].points_xy", "N >= 2"),
+    ("history", "scenes[1].agents[1].history_xy", "wrong history length"),
+    ("history_after_none", "scenes[1].agents[1].history_xy", "wrong history length"),  # 6c111be named agents[0]
 ]
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from google.protobuf.descriptor import FieldDescriptor as F
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -137,6 +138,19 @@ def test_views_mirror_the_real_messages_with_packed_fields_as_bytes(real, view):
         assert g.number == f.number and g.has_presence == f.has_presence
         assert f.is_packed == f.is_repeated  # every repeated field of these messages is a packed scalar
         assert (g.type, g.is_repeated) == ((f.TYPE_BYTES, False) if f.is_packed else (f.type, f.is_repeated))
+
+
+def test_a_message_with_an_unpacked_repeated_field_gets_no_view():
+    from google.protobuf import descriptor_pb2, descriptor_pool
+
+    file = descriptor_pb2.FileDescriptorProto(name="t.proto", package="t", syntax="proto3")
+    msg = file.message_type.add(name="M")
+    field = msg.field.add(name="v", number=1, label=F.LABEL_REPEATED, type=F.TYPE_FLOAT)
+    field.options.packed = False
+    pool = descriptor_pool.DescriptorPool()
+    pool.Add(file)
+    with pytest.raises(TypeError, match=r"\['v'\] are not packed"):
+        wire._view(pool.FindMessageTypeByName("t.M"), "MView")
 
 
 @pytest.mark.parametrize(("name", "payload"), [("modes_xy", b"\x00\x00\x80"), ("history_valid", b"\x01\x02")])
