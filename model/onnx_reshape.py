@@ -15,12 +15,16 @@ from typing import Any
 import numpy as np
 
 INT64_MAX = np.iinfo(np.int64).max
+ONNX_DOMAINS = ("", "ai.onnx")
 
 
 def _constants(graph: Any) -> dict[str, np.ndarray]:
+    """Values of the tensors fixed in the graph: initializers that are not also graph inputs (a caller may feed
+    those), and Constant nodes' outputs."""
     from onnx import numpy_helper
 
-    out = {i.name: numpy_helper.to_array(i) for i in graph.initializer}
+    fed = {i.name for i in graph.input}
+    out = {i.name: numpy_helper.to_array(i) for i in graph.initializer if i.name not in fed}
     for n in graph.node:
         if n.op_type == "Constant" and len(n.attribute) == 1 and n.attribute[0].name == "value":
             out[n.output[0]] = numpy_helper.to_array(n.attribute[0].t)
@@ -28,10 +32,14 @@ def _constants(graph: Any) -> dict[str, np.ndarray]:
 
 
 def _ranks(proto: Any) -> dict[str, int]:
-    """Rank of every tensor that shape inference can tell (the ranks are static even where the dims are not)."""
+    """Rank of every tensor that shape inference can tell from the graph's inputs (the ranks are static even
+    where the dims are not); the graph's own intermediate annotations, which may be stale, are not read."""
     import onnx
 
-    inferred = onnx.shape_inference.infer_shapes(proto)
+    clean = onnx.ModelProto()
+    clean.CopyFrom(proto)
+    del clean.graph.value_info[:]
+    inferred = onnx.shape_inference.infer_shapes(clean)
     g = inferred.graph
     ranks = {}
     for v in list(g.value_info) + list(g.input) + list(g.output):
@@ -42,6 +50,7 @@ def _ranks(proto: Any) -> dict[str, int]:
 
 
 def _attr(node: Any, name: str, default: int) -> int:
+    """An integer attribute of `node`, or `default` when it is not set."""
     for a in node.attribute:
         if a.name == name:
             return int(a.i)
@@ -51,25 +60,31 @@ def _attr(node: Any, name: str, default: int) -> int:
 def _span(
     node: Any, producers: dict[str, Any], consts: dict[str, np.ndarray], x: str, rank: int
 ) -> tuple[int, int] | None:
-    """(start, end) when `node` yields dims [start, end) of `Shape(x)` (Shape itself, or a Slice of it along axis 0
-    with step 1), else None."""
+    """(start, end) when `node` yields dims [start, end) of `Shape(x)`, else None: a Shape of x (its own start / end
+    attributes give the span), or a Slice with constant starts / ends (axis 0, step 1) of a Shape of the whole of
+    x. Negative and out-of-range bounds are normalised as ONNX does."""
+    if node.domain not in ONNX_DOMAINS:
+        return None
     if node.op_type == "Shape":
         if node.input[0] != x:
             return None
         lo, hi = _attr(node, "start", 0), _attr(node, "end", INT64_MAX)
     elif node.op_type == "Slice":
         shape = producers.get(node.input[0])
-        if shape is None or shape.op_type != "Shape" or shape.input[0] != x or _attr(shape, "start", 0) != 0:
+        if shape is None or shape.op_type != "Shape" or shape.domain not in ONNX_DOMAINS or shape.input[0] != x:
             return None
-        if _attr(shape, "end", INT64_MAX) < rank:
+        if _attr(shape, "start", 0) != 0 or _attr(shape, "end", INT64_MAX) < rank:
             return None
-        args = [consts.get(i) if i else None for i in node.input[1:]]
-        if any(a is None or a.size != 1 for a in args[:2]):
+        if any(i and i not in consts for i in node.input[1:]):  # every given start / end / axis / step fixed
             return None
+        args = [consts[i].ravel() if i else None for i in node.input[1:]]
+        starts, ends = args[0], args[1]
         axes, steps = (args + [None, None])[2:4]
-        if (axes is not None and int(axes.ravel()[0]) != 0) or (steps is not None and int(steps.ravel()[0]) != 1):
+        if starts is None or ends is None or starts.size != 1 or ends.size != 1:
             return None
-        lo, hi = int(args[0].ravel()[0]), int(args[1].ravel()[0])
+        if (axes is not None and axes.tolist() != [0]) or (steps is not None and steps.tolist() != [1]):
+            return None
+        lo, hi = int(starts[0]), int(ends[0])
     else:
         return None
     norm = [min(max(v + rank if v < 0 else v, 0), rank) for v in (lo, hi)]
@@ -81,7 +96,7 @@ def _folded_target(
 ) -> np.ndarray | None:
     """The constant target equal to `reshape`'s computed one for every input, or None when not that pattern."""
     x, target = reshape.input[0], producers.get(reshape.input[1])
-    if _attr(reshape, "allowzero", 0) or x not in ranks or target is None:
+    if _attr(reshape, "allowzero", 0) or x not in ranks or target is None or target.domain not in ONNX_DOMAINS:
         return None
     pieces = list(target.input) if target.op_type == "Concat" else [reshape.input[1]]
     if target.op_type == "Concat" and _attr(target, "axis", 0) != 0:
@@ -96,14 +111,13 @@ def _folded_target(
         if span is None or span[0] != len(out):  # a dim of x must land where it came from
             return None
         out.extend([0] * (span[1] - span[0]))
-    if target.op_type != "Concat" and reshape.input[1] in consts:
-        return None  # already constant
     return np.array(out, np.int64)
 
 
 def fold_self_shaped_reshapes(proto: Any) -> int:
-    """Rewrite in place every Reshape of the pattern in the module docstring; drop the shape kernels left unused.
-    Returns the number of reshapes rewritten."""
+    """Rewrite in place every Reshape of the pattern in the module docstring, then drop every node whose outputs
+    nothing reads (the shape kernels left unused, and any other dead node). Returns the number of reshapes
+    rewritten."""
     from onnx import numpy_helper
 
     g = proto.graph
@@ -113,12 +127,12 @@ def fold_self_shaped_reshapes(proto: Any) -> int:
     consts, ranks = _constants(g), _ranks(proto)
     done = 0
     for node in g.node:
-        if node.op_type != "Reshape" or node.input[1] in consts:
+        if node.op_type != "Reshape" or node.domain not in ONNX_DOMAINS or node.input[1] in consts:
             continue
         folded = _folded_target(node, producers, consts, ranks)
         if folded is None:
             continue
-        name = f"{node.output[0]}__target"
+        name = _unused_name(g, f"{node.output[0]}__target")
         g.initializer.append(numpy_helper.from_array(folded, name))
         node.input[1] = name
         done += 1
@@ -126,8 +140,20 @@ def fold_self_shaped_reshapes(proto: Any) -> int:
     return done
 
 
+def _unused_name(graph: Any, base: str) -> str:
+    taken = (
+        {i.name for i in graph.initializer} | {i.name for i in graph.input} | {o for n in graph.node for o in n.output}
+    )
+    name, k = base, 0
+    while name in taken:
+        k += 1
+        name = f"{base}_{k}"
+    return name
+
+
 def _drop_unused(graph: Any) -> None:
-    """Remove nodes none of whose outputs is read (repeatedly), and initializers nothing reads."""
+    """Remove nodes none of whose outputs is read (repeatedly), and initializers nothing reads (an initializer
+    that is also a graph input stays: it is the input's default)."""
     keep_outputs = {o.name for o in graph.output}
     while True:
         used = keep_outputs | {i for n in graph.node for i in n.input}
@@ -136,6 +162,6 @@ def _drop_unused(graph: Any) -> None:
             break
         for n in dead:
             graph.node.remove(n)
-    used = keep_outputs | {i for n in graph.node for i in n.input}
+    used = keep_outputs | {i for n in graph.node for i in n.input} | {i.name for i in graph.input}
     for init in [i for i in graph.initializer if i.name not in used]:
         graph.initializer.remove(init)

@@ -29,13 +29,18 @@ def _model(
     consts |= {"k2": np.int64([2]), "km2": np.int64([-2]), "kmax": np.int64([2**63 - 1]), "k6": np.int64([6])}
     inits = [numpy_helper.from_array(v, k) for k, v in consts.items()]
     graph = helper.make_graph(nodes, "g", [x], [y], initializer=inits)
-    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    opsets = [helper.make_opsetid("", 17), helper.make_opsetid("com.example", 1)]  # the second for a foreign Shape
+    return helper.make_model(graph, opset_imports=opsets)
 
 
 def _run(model: onnx.ModelProto, x: np.ndarray) -> np.ndarray:
     sess = ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
     out: np.ndarray = sess.run(None, {"x": x})[0]
     return out
+
+
+def _constant(name: str, values: list[int]) -> onnx.NodeProto:
+    return helper.make_node("Constant", [], [name], value=numpy_helper.from_array(np.int64(values)))
 
 
 def _shape_of(source: str, start: str, end: str, name: str) -> list[onnx.NodeProto]:
@@ -54,6 +59,11 @@ FOLDED = {
         [0, 0, -1],
     ),
     "the whole shape": ([helper.make_node("Shape", ["x"], ["p"])], ["p"], [0, 0, 0, 0]),
+    "Shape's own bounds, a Constant node": (
+        [helper.make_node("Shape", ["x"], ["p"], end=2), _constant("c", [-1])],
+        ["p", "c"],
+        [0, 0, -1],
+    ),
 }
 KEPT = {
     "dims after their place": (_shape_of("x", "k2", "kmax", "p"), ["m1", "p"]),
@@ -62,6 +72,23 @@ KEPT = {
         ["p", "m1"],
     ),
     "a dim before its place": (_shape_of("x", "k1", "k2", "p"), ["p", "m1"]),
+    "Shape's own start off its place": ([helper.make_node("Shape", ["x"], ["p"], start=1, end=2)], ["p", "m1"]),
+    "a step computed at run time": (
+        [
+            helper.make_node("Shape", ["x"], ["s"]),
+            helper.make_node("Add", ["k1", "k1"], ["two"]),
+            helper.make_node("Slice", ["s", "k0", "kmax", "k0", "two"], ["p"]),
+        ],
+        ["p", "m1"],
+    ),
+    "a bare Shape of another domain": ([helper.make_node("Shape", ["x"], ["p"], domain="com.example")], ["p"]),
+    "a Shape of another domain": (
+        [
+            helper.make_node("Shape", ["x"], ["s"], domain="com.example"),
+            helper.make_node("Slice", ["s", "k0", "k2"], ["p"]),
+        ],
+        ["p", "m1"],
+    ),
 }
 
 
@@ -93,14 +120,42 @@ def test_other_reshapes_are_left_as_they_are(case):
     assert [n.op_type for n in model.graph.node] == ops
 
 
+def test_a_bound_the_caller_may_feed_is_not_taken_for_a_constant():
+    """An initializer that is also a graph input is only a default: not folded, and kept."""
+    model = _model(_shape_of("x", "k0", "k2", "p"), ["p", "m1"], out_rank=3)
+    model.graph.input.append(helper.make_tensor_value_info("k2", TensorProto.INT64, [1]))
+    assert fold_self_shaped_reshapes(model) == 0
+    assert "k2" in {i.name for i in model.graph.initializer}
+
+
+def test_ranks_come_from_the_inputs_not_from_stale_annotations():
+    """x2 = Unsqueeze(x) is rank 5; an annotation saying rank 4 must not make `-2` mean the wrong dimension."""
+    model = _model(
+        [
+            helper.make_node("Unsqueeze", ["x", "k0"], ["x2"]),
+            helper.make_node("Shape", ["x2"], ["s"]),
+            helper.make_node("Slice", ["s", "k0", "km2"], ["p"]),
+        ],
+        ["p", "m1"],
+        out_rank=4,
+    )
+    model.graph.node[-1].input[0] = "x2"
+    model.graph.value_info.append(helper.make_tensor_value_info("x2", TensorProto.FLOAT, ["a", "b", "c", "d"]))
+    x = np.random.default_rng(0).normal(size=SHAPES[0]).astype(np.float32)
+    before = _run(model, x)
+    assert fold_self_shaped_reshapes(model) == 1
+    assert _run(model, x).shape == before.shape == (1, 2, 3, 24)
+
+
 def test_allowzero_reshapes_are_left_as_they_are():
     pieces, inputs, _ = FOLDED["flatten last two"]
     model = _model(pieces, inputs, allowzero=1)
     assert fold_self_shaped_reshapes(model) == 0
 
 
-def test_the_shipped_refiner_keeps_no_self_shaped_reshape():
+@pytest.mark.parametrize("name", ["refiner", "baseline"])
+def test_the_shipped_models_keep_no_self_shaped_reshape(name):
     from helpers import ARTIFACTS
 
-    model = onnx.load(str(ARTIFACTS / "refiner.onnx"))
+    model = onnx.load(str(ARTIFACTS / f"{name}.onnx"))
     assert fold_self_shaped_reshapes(model) == 0
