@@ -115,8 +115,8 @@ def _folded_target(
 
 
 def fold_self_shaped_reshapes(proto: Any) -> int:
-    """Rewrite in place every Reshape of the pattern in the module docstring, then drop every node whose outputs
-    nothing reads (the shape kernels left unused, and any other dead node). Returns the number of reshapes
+    """Rewrite in place every Reshape of the pattern in the module docstring; when any was, drop every node whose
+    outputs nothing reads (the shape kernels left unused, and any other dead node). Returns the number of reshapes
     rewritten."""
     from onnx import numpy_helper
 
@@ -125,6 +125,7 @@ def fold_self_shaped_reshapes(proto: Any) -> int:
         return 0  # subgraphs read tensors of the outer graph: not handled, leave the graph as it is
     producers = {o: n for n in g.node for o in n.output}
     consts, ranks = _constants(g), _ranks(proto)
+    taken = {i.name for i in g.initializer} | {i.name for i in g.input} | set(producers)
     done = 0
     for node in g.node:
         if node.op_type != "Reshape" or node.domain not in ONNX_DOMAINS or node.input[1] in consts:
@@ -132,18 +133,18 @@ def fold_self_shaped_reshapes(proto: Any) -> int:
         folded = _folded_target(node, producers, consts, ranks)
         if folded is None:
             continue
-        name = _unused_name(g, f"{node.output[0]}__target")
+        name = _unused_name(taken, f"{node.output[0]}__target")
+        taken.add(name)
         g.initializer.append(numpy_helper.from_array(folded, name))
         node.input[1] = name
         done += 1
-    _drop_unused(g)
+    if done:
+        _drop_unused(g)
     return done
 
 
-def _unused_name(graph: Any, base: str) -> str:
-    taken = (
-        {i.name for i in graph.initializer} | {i.name for i in graph.input} | {o for n in graph.node for o in n.output}
-    )
+def _unused_name(taken: set[str], base: str) -> str:
+    """`base`, or `base_<k>` for the first k that names no tensor in `taken`."""
     name, k = base, 0
     while name in taken:
         k += 1

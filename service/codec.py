@@ -185,10 +185,8 @@ def _history(cols: wire.SceneColumns, path: str, pose: np.ndarray, required: boo
     if required and not everyone:
         i = _first_bad(~has)
         raise Invalid([(f"{path}.agents[{i}].history_xy", f"required by Predict: H*2 = {H * 2} floats")])
-    present_only = np.zeros((n, H, 2), np.float32), np.zeros((n, H), bool)
-    present_only[0][:, -1], present_only[1][:, -1] = pose[:, :2], True
     if not has.any():
-        return present_only
+        return _present_only(pose)
     rows = np.arange(n) if everyone else np.flatnonzero(has)
     flat = _packed(xy, "history_xy", H * 2, path, f"H*2 = {H}*2", rows).reshape(-1, H, 2)
     vlen = flags.counts[rows]  # the flags of agents without history are not read
@@ -211,8 +209,15 @@ def _history(cols: wire.SceneColumns, path: str, pose: np.ndarray, required: boo
         raise Invalid([(_reindex(f, rows), d) for f, d in e.violations]) from None
     if everyone:
         return flat, valid
-    hist_xy, hist_mask = present_only
+    hist_xy, hist_mask = _present_only(pose)
     hist_xy[rows], hist_mask[rows] = flat, valid
+    return hist_xy, hist_mask
+
+
+def _present_only(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(A, H, 2) history and (A, H) mask holding only each agent's present position."""
+    hist_xy, hist_mask = np.zeros((len(pose), H, 2), np.float32), np.zeros((len(pose), H), bool)
+    hist_xy[:, -1], hist_mask[:, -1] = pose[:, :2], True
     return hist_xy, hist_mask
 
 

@@ -109,15 +109,15 @@ def _repeated(name: str, payloads: tuple[bytes, ...]) -> Repeated:
     """One repeated field from its per-agent packed payloads (a serializer writes all the elements of a packed
     field as one record: https://protobuf.dev/programming-guides/encoding/#packed)."""
     joined = b"".join(payloads)
+    nbytes = np.fromiter(map(len, payloads), np.int64, count=len(payloads))
     if name in BOOL_LISTS:
         raw = np.frombuffer(joined, np.uint8)
         if raw.size and raw.max() > 1:  # bools serialize as one byte, 0 or 1
             raise ValueError(f"{name}: non-canonical bool encoding")
-        return Repeated(np.fromiter(map(len, payloads), np.int64, count=len(payloads)), raw != 0)
+        return Repeated(nbytes, raw != 0)
     if len(joined) % 4:
         raise ValueError(f"{name}: packed float payload of {len(joined)} bytes")
-    counts = np.fromiter(map(len, payloads), np.int64, count=len(payloads)) // 4
-    return Repeated(counts, np.frombuffer(joined, _F32LE).astype(np.float32))  # a writeable native copy
+    return Repeated(nbytes // 4, np.frombuffer(joined, _F32LE).astype(np.float32))  # a writeable native copy
 
 
 _LISTS = FLOAT_LISTS + BOOL_LISTS
