@@ -44,11 +44,14 @@ def _run(root: Path, tmp: Path, forecaster: str) -> dict:
 
 
 def test_forecasters_share_scenes_and_the_blind_baseline_is_worse(one_root, tmp_path):
-    full, blind, physics = (_run(one_root, tmp_path, f) for f in ("baseline", "baseline-no-history", "physics"))
-    assert full["scenes"] == blind["scenes"] == physics["scenes"] == 27  # every window of the fixture
+    names = ("baseline", "baseline-no-history", "baseline-no-map", "physics")
+    full, blind, mapless, physics = (_run(one_root, tmp_path, f) for f in names)
+    assert full["scenes"] == blind["scenes"] == mapless["scenes"] == physics["scenes"] == 27  # every window
     assert blind["baseline"]["minJointFDE"] > 2 * full["baseline"]["minJointFDE"]  # no speed without history
+    assert mapless["baseline"]["minJointFDE"] > 1.2 * full["baseline"]["minJointFDE"]  # no lanes to follow
     assert physics["models"]["baseline"] == "physics reference" and blind["forecaster"] == "baseline-no-history"
-    for r in (full, blind, physics):
+    assert mapless["forecaster"] == "baseline-no-map"
+    for r in (full, blind, mapless, physics):
         assert set(r["refined"]) == {"minJointADE", "minJointFDE", "minJointMR", "minJointMR_paper"}
 
 
@@ -64,3 +67,19 @@ def test_client_commands_take_scenes_from_whatever_root_they_get(one_root, tmp_p
 
     with pytest.raises(DataError, match="no recordings"):
         load_scenes(str(empty), None, 3, str(tmp_path / "cache"))
+
+
+def test_each_degraded_forecaster_reads_what_its_name_says(real_scenes):
+    """`forecaster_view`: what the baseline reads; the batch itself (the refiner's input) is left alone."""
+    import numpy as np
+
+    from model.data.scene import collate
+
+    batch = collate(real_scenes[:3])
+    assert evaluate.forecaster_view("baseline", batch) is batch
+    mapless = evaluate.forecaster_view("baseline-no-map", batch)
+    assert not mapless.lane_mask.any() and batch.lane_mask.any()
+    np.testing.assert_array_equal(mapless.hist_mask, batch.hist_mask)
+    blind = evaluate.forecaster_view("baseline-no-history", batch)
+    assert not blind.hist_mask[..., :-1].any() and batch.hist_mask[..., :-1].any()
+    np.testing.assert_array_equal(blind.lane_mask, batch.lane_mask)

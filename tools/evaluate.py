@@ -12,13 +12,17 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from model.cli_args import add_data_args
 from model.paths import ARTIFACTS
 
-FORECASTERS = ("baseline", "baseline-no-history", "physics")
+if TYPE_CHECKING:
+    from model.data.scene import SceneBatch
+
+FORECASTERS = ("baseline", "baseline-no-history", "baseline-no-map", "physics")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,8 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=FORECASTERS,
         default="baseline",
         help="whose modes are refined: baseline.onnx, baseline.onnx seeing only each agent's present "
-        "pose (a degraded forecaster; the refiner still reads the history), or the physics "
-        "reference ('baseline' in the report then holds that forecaster)",
+        "pose or no lanes (degraded forecasters; the refiner still reads the history and the lanes), or the "
+        "physics reference ('baseline' in the report then holds that forecaster)",
     )
     p.add_argument(
         "--no-history",
@@ -48,6 +52,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _metric_keys(result: dict[str, float]) -> dict[str, float]:
     return {k: result[k] for k in ("minJointADE", "minJointFDE", "minJointMR", "minJointMR_paper")}
+
+
+def forecaster_view(forecaster: str, batch: SceneBatch) -> SceneBatch:
+    """What the baseline forecaster reads of `batch` for `--forecaster` (the refiner reads the whole batch)."""
+    from model.data.scene import hide_history, hide_lanes
+
+    if forecaster == "baseline-no-history":
+        return hide_history(batch, batch.agent_mask)
+    if forecaster == "baseline-no-map":
+        return hide_lanes(batch)
+    return batch
 
 
 def main(args: argparse.Namespace) -> int:
@@ -75,8 +90,7 @@ def main(args: argparse.Namespace) -> int:
         if base is None:
             modes = physics_modes(batch)
         else:
-            blind = args.forecaster == "baseline-no-history"
-            modes = baseline_modes(base, hide_history(batch, batch.agent_mask) if blind else batch)
+            modes = baseline_modes(base, forecaster_view(args.forecaster, batch))
         score_batch(acc_b, modes, batch)
         seen = hide_history(batch, batch.agent_mask) if args.no_history else batch
         refined = refined_modes(ref, seen, modes) if ref is not None else None

@@ -128,3 +128,8 @@ def hide_history(batch: SceneBatch, hide: np.ndarray) -> SceneBatch:
     mask[hide, :-1] = False
     xy = np.where(mask[..., None], batch.hist_xy, 0.0).astype(np.float32)
     return replace(batch, hist_xy=xy, hist_mask=mask)
+
+
+def hide_lanes(batch: SceneBatch) -> SceneBatch:
+    """A copy of `batch` with every lane masked (the arrays kept): a scene whose map is unknown."""
+    return replace(batch, lane_mask=np.zeros_like(batch.lane_mask))

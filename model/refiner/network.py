@@ -332,6 +332,9 @@ def build_from_checkpoint(
     }
     if "truncated" in state["meta"]:  # `srefiner truncate-refiner`: the first iterations of a trained refiner
         meta["truncated"] = state["meta"]["truncated"]
+    earlier = [_lineage_entry(e) for e in state["meta"].get("lineage") or []]
+    if earlier:  # the runs whose weights this one started from, oldest first (`model.harness.lineage_of`)
+        meta["lineage"] = earlier
     return ExportWrapper(model).eval(), meta
 
 
@@ -354,3 +357,14 @@ TRAINING_RUN_KEYS = (
 def _training_run(train_config: dict[str, Any]) -> dict[str, Any]:
     """The training inputs and schedule of the run a checkpoint came from (its meta.train_config)."""
     return {k: train_config[k] for k in TRAINING_RUN_KEYS if k in train_config}
+
+
+def _lineage_entry(entry: dict[str, Any]) -> dict[str, Any]:
+    """One earlier run of a checkpoint's lineage: its output directory (`run`, the name that tells runs apart:
+    `init_checkpoint` paths such as artifacts/refiner.pt are reused), its training inputs, the epoch its weights were
+    taken at, and the cut (`truncated`) if that run's output was truncated before the next run started from it."""
+    config = entry.get("train_config") or {}
+    out = {"run": config.get("out_dir"), **_training_run(config), "epoch": entry.get("epoch")}
+    if entry.get("truncated"):
+        out["truncated"] = entry["truncated"]
+    return out

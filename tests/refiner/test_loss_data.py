@@ -257,3 +257,14 @@ def test_scale_head_starts_at_the_per_step_scale_and_leaves_the_modes_alone():
     assert torch.count_nonzero(offsets) == 0  # zero-initialised: log b = log_scale[t] at the start
     with pytest.raises(ValueError, match="scale_head"):
         SRefiner(RefinerConfig(dim=16, heads=2))(*args, with_scale=True)
+
+
+def test_hide_lanes_masks_every_lane_and_leaves_the_rest(real_scenes):
+    from model.data.scene import collate, hide_lanes
+
+    batch = collate(real_scenes[:3])
+    out = hide_lanes(batch)
+    assert batch.lane_mask.any() and not out.lane_mask.any()
+    assert out.lane_mask.shape == batch.lane_mask.shape and out.lane_mask.dtype == np.bool_
+    np.testing.assert_array_equal(out.lanes, batch.lanes)
+    np.testing.assert_array_equal(out.hist_xy, batch.hist_xy)  # and the input batch keeps its lanes (above)

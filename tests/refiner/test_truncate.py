@@ -95,3 +95,24 @@ def test_the_cli_writes_a_checkpoint_whose_export_metadata_names_the_cut(tmp_pat
     bad = parser.parse_args([*common, "5"])
     with pytest.raises(SystemExit, match="iters must be in 1..3"):
         bad.func(bad)
+
+
+def test_a_fine_tune_of_a_cut_exports_its_whole_lineage(tmp_path):
+    """The sidecar of a refiner trained from a cut of another names every earlier run, oldest first, and the cut."""
+    cut = truncated(_checkpoint(), 1)
+    cut["meta"]["train_config"] = {"lr": 1e-4, "out_dir": "runs/cut_from"}
+    tuned = {**cut, "meta": {"train_config": {"lr": 5e-5, "epochs": 3}, "epoch": 3, "lineage": lineage_of(cut)}}
+    save_checkpoint(tmp_path / "tuned.pt", tuned["config"], tuned["state_dict"], tuned["meta"])
+    _, sidecar = build_from_checkpoint(tmp_path / "tuned.pt")
+    assert sidecar["training_run"] == {"lr": 5e-5, "epochs": 3} and "truncated" not in sidecar
+    first, cut_run = sidecar["lineage"]  # META's own lineage entry, then the run that was cut
+    assert first == {"run": None, "epoch": None} and "truncated" not in first
+    assert cut_run == {"run": "runs/cut_from", "lr": 1e-4, "epoch": 7, "truncated": {"from_iters": 3, "iters": 1}}
+    _, fresh = build_from_checkpoint(_saved(tmp_path, {**_checkpoint(), "meta": {"train_config": {}}}))
+    assert "lineage" not in fresh  # a run from fresh weights has none
+
+
+def _saved(tmp_path, ckpt: dict):
+    path = tmp_path / "fresh.pt"
+    save_checkpoint(path, ckpt["config"], ckpt["state_dict"], ckpt["meta"])
+    return path
