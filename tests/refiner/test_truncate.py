@@ -102,17 +102,15 @@ def test_a_fine_tune_of_a_cut_exports_its_whole_lineage(tmp_path):
     cut = truncated(_checkpoint(), 1)
     cut["meta"]["train_config"] = {"lr": 1e-4, "out_dir": "runs/cut_from"}
     tuned = {**cut, "meta": {"train_config": {"lr": 5e-5, "epochs": 3}, "epoch": 3, "lineage": lineage_of(cut)}}
-    save_checkpoint(tmp_path / "tuned.pt", tuned["config"], tuned["state_dict"], tuned["meta"])
-    _, sidecar = build_from_checkpoint(tmp_path / "tuned.pt")
+    _, sidecar = build_from_checkpoint(_saved(tmp_path / "tuned.pt", tuned))
     assert sidecar["training_run"] == {"lr": 5e-5, "epochs": 3} and "truncated" not in sidecar
     first, cut_run = sidecar["lineage"]  # META's own lineage entry, then the run that was cut
     assert first == {"run": None, "epoch": None} and "truncated" not in first
     assert cut_run == {"run": "runs/cut_from", "lr": 1e-4, "epoch": 7, "truncated": {"from_iters": 3, "iters": 1}}
-    _, fresh = build_from_checkpoint(_saved(tmp_path, {**_checkpoint(), "meta": {"train_config": {}}}))
+    _, fresh = build_from_checkpoint(_saved(tmp_path / "fresh.pt", {**_checkpoint(), "meta": {"train_config": {}}}))
     assert "lineage" not in fresh  # a run from fresh weights has none
 
 
-def _saved(tmp_path, ckpt: dict):
-    path = tmp_path / "fresh.pt"
+def _saved(path, ckpt: dict):
     save_checkpoint(path, ckpt["config"], ckpt["state_dict"], ckpt["meta"])
     return path
