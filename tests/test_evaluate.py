@@ -83,3 +83,7 @@ def test_each_degraded_forecaster_reads_what_its_name_says(real_scenes):
     blind = evaluate.forecaster_view("baseline-no-history", batch)
     assert not blind.hist_mask[..., :-1].any() and batch.hist_mask[..., :-1].any()
     np.testing.assert_array_equal(blind.lane_mask, batch.lane_mask)
+    from model.data.scene import scene_view
+
+    with pytest.raises(ValueError, match="view must be one of"):
+        scene_view("no-lanes", batch)

@@ -56,13 +56,9 @@ def _metric_keys(result: dict[str, float]) -> dict[str, float]:
 
 def forecaster_view(forecaster: str, batch: SceneBatch) -> SceneBatch:
     """What the baseline forecaster reads of `batch` for `--forecaster` (the refiner reads the whole batch)."""
-    from model.data.scene import hide_history, hide_lanes
+    from model.data.scene import scene_view
 
-    if forecaster == "baseline-no-history":
-        return hide_history(batch, batch.agent_mask)
-    if forecaster == "baseline-no-map":
-        return hide_lanes(batch)
-    return batch
+    return scene_view(forecaster.removeprefix("baseline").removeprefix("-") or "full", batch)
 
 
 def main(args: argparse.Namespace) -> int:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from model import paths
 from model.cli_args import add_data_args, add_training_args, take, training_overrides
+from model.data.scene import VIEWS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,6 +35,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--embeddings",
         action="store_true",
         help="also store each (agent, mode)'s decoder embedding (float16; the embedding-aware refiner)",
+    )
+    q.add_argument(
+        "--view",
+        choices=VIEWS,
+        default="full",
+        help="what the baseline reads of each scene: everything, only each agent's present pose, or no lanes "
+        "(a degraded forecaster's modes, e.g. as a refiner training source: degraded_pred_dir)",
     )
     q.set_defaults(func=predict_cache_main)
 

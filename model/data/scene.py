@@ -133,3 +133,18 @@ def hide_history(batch: SceneBatch, hide: np.ndarray) -> SceneBatch:
 def hide_lanes(batch: SceneBatch) -> SceneBatch:
     """A copy of `batch` with every lane masked (the arrays kept): a scene whose map is unknown."""
     return replace(batch, lane_mask=np.zeros_like(batch.lane_mask))
+
+
+# What a degraded forecaster reads of a scene: everything, only each agent's present pose, or no lanes.
+VIEWS = ("full", "no-history", "no-map")
+
+
+def scene_view(view: str, batch: SceneBatch) -> SceneBatch:
+    """`batch` as a forecaster with `view` (one of VIEWS) sees it; "full" returns `batch` itself."""
+    if view == "no-history":
+        return hide_history(batch, batch.agent_mask)
+    if view == "no-map":
+        return hide_lanes(batch)
+    if view != "full":
+        raise ValueError(f"view must be one of {VIEWS}, got {view!r}")
+    return batch

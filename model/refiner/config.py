@@ -156,9 +156,19 @@ class TrainConfig(TrainSettings):
     # Per training scene, the probability that its modes come from the physics reference (model/physics.py,
     # computed from the batch's history) instead of the cached forecasters above: a third, much worse forecaster.
     physics_prob: float = 0.0
+    # Per training scene, the probability that its modes come from `degraded_pred_dir` instead (drawn before the
+    # physics reference): a degraded forecaster's modes, e.g. the baseline reading no lanes
+    # (`srefiner predict-cache --view no-map`), so that the refiner learns to repair what such a forecaster misses.
+    degraded_pred_dir: str = ""
+    degraded_prob: float = 0.0
     # Validation also refines the physics reference's modes and logs them as physics_minJoint* (and
     # physics_input_minJoint*); best.pt is still chosen on the cached forecaster's modes.
     val_physics: bool = False
+    # Knowledge distillation: a trained refiner checkpoint (any width) whose final refined modes the network
+    # also regresses, every real agent and every mode, with this weight x their mean Euclidean distance (metres);
+    # a narrower, cheaper network learns the teacher's whole mapping rather than only the winner's ground truth.
+    teacher_checkpoint: str = ""
+    distill_weight: float = 0.0
     # Start from these weights (a refiner checkpoint: best.pt / last.pt, its "model") instead of a fresh init; ignored
     # when --resume finds out_dir/last.pt. Records a fine-tuning recipe in the run's config.json.
     init_checkpoint: str = ""
@@ -180,14 +190,26 @@ class TrainConfig(TrainSettings):
             raise ValueError(f"mix_prob {self.mix_prob} needs 0 <= mix_prob <= 1 and a mix_pred_dir")
         if not 0.0 <= self.physics_prob <= 1.0:
             raise ValueError(f"physics_prob must be in [0, 1], got {self.physics_prob}")
+        if not 0.0 <= self.degraded_prob <= 1.0 or (self.degraded_prob > 0 and not self.degraded_pred_dir):
+            raise ValueError(
+                f"degraded_prob {self.degraded_prob} needs 0 <= degraded_prob <= 1 and a degraded_pred_dir"
+            )
+        if self.distill_weight < 0 or (self.distill_weight > 0) != bool(self.teacher_checkpoint):
+            raise ValueError(
+                f"distill_weight {self.distill_weight} > 0 and a teacher_checkpoint go together (weight >= 0)"
+            )
         if not 0.0 <= self.history_dropout <= 1.0:
             raise ValueError(f"history_dropout must be in [0, 1], got {self.history_dropout}")
         if self.model.mode_embed_dim > 0 and (
-            self.mix_prob > 0 or self.physics_prob > 0 or self.augment_prob > 0 or self.val_physics
+            self.mix_prob > 0
+            or self.physics_prob > 0
+            or self.degraded_prob > 0
+            or self.augment_prob > 0
+            or self.val_physics
         ):
             raise ValueError(
                 "mode_embed_dim > 0 reads the embeddings of pred_dir's forecaster: mix_prob, physics_prob, "
-                "augment_prob and val_physics must be off (other modes have no matching embeddings)"
+                "degraded_prob, augment_prob and val_physics must be off (other modes have no matching embeddings)"
             )
 
 

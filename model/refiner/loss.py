@@ -144,3 +144,11 @@ def _elementwise(
     else:
         err = (0.5 * torch.sqrt(((best - gt) ** 2).sum(-1, keepdim=True) + DIST_EPS)).expand_as(best)
     return err + huber_mix * F.smooth_l1_loss(best, gt, reduction="none", beta=beta) if huber_mix else err
+
+
+def distill_loss(student: Tensor, teacher: Tensor, agent_mask: Tensor) -> Tensor:
+    """Mean Euclidean distance (metres) between two refiners' (B, A, K, T, 2) modes over the real agents
+    (agent_mask (B, A) bool), every mode and step: how far a student is from its teacher's whole output."""
+    d = torch.linalg.vector_norm(student - teacher, dim=-1).mean(dim=(-1, -2))  # (B, A)
+    w = agent_mask.to(d.dtype)
+    return (d * w).sum() / w.sum().clamp(min=1.0)

@@ -350,6 +350,10 @@ TRAINING_RUN_KEYS = (
     "final_weight",
     "history_dropout",
     "physics_prob",
+    "degraded_pred_dir",
+    "degraded_prob",
+    "teacher_checkpoint",
+    "distill_weight",
     "init_checkpoint",
 )
 

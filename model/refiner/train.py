@@ -27,9 +27,9 @@ from model.data.interaction import default_data_root
 from model.data.scene import SceneBatch, collate, hide_history
 from model.harness import Dist, Harness, close_distributed, init_distributed, lineage_of, load_checkpoint, shard
 from model.physics import predict_physics
-from model.refiner.config import TrainConfig, config_to_dict
+from model.refiner.config import TrainConfig, config_to_dict, refiner_config_from_dict
 from model.refiner.data import Predictions, gt_noise_modes, perturb_modes
-from model.refiner.loss import refinement_loss
+from model.refiner.loss import distill_loss, refinement_loss
 from model.refiner.network import SRefiner
 
 INPUTS = io_spec.REFINER_CONTRACT.input_names  # the ONNX contract's input names, in order
@@ -42,14 +42,15 @@ class ModeSource:
         self.cfg = cfg
         self.preds = Predictions(cfg.pred_dir, recordings, missing_ok=cfg.fallback_modes != "none")
         self.mix = Predictions(cfg.mix_pred_dir, recordings) if cfg.mix_prob > 0 else None
+        self.degraded = Predictions(cfg.degraded_pred_dir, recordings) if cfg.degraded_prob > 0 else None
         self.rng = np.random.default_rng(cfg.seed)
 
     def __call__(self, batch: SceneBatch, scene_ids: list[tuple[str, int]], augment: bool = False) -> np.ndarray:
         modes = self._modes(batch, scene_ids)
-        if augment and self.mix is not None:
-            other = self.mix.batch(scene_ids, batch.pose.shape[1])
-            pick = self.rng.random(len(scene_ids)) < self.cfg.mix_prob
-            modes = np.where(pick[:, None, None, None, None], other, modes)
+        for source, prob in ((self.mix, self.cfg.mix_prob), (self.degraded, self.cfg.degraded_prob)):
+            if augment and source is not None:
+                pick = self.rng.random(len(scene_ids)) < prob
+                modes = np.where(pick[:, None, None, None, None], source.batch(scene_ids, batch.pose.shape[1]), modes)
         if augment and self.cfg.physics_prob > 0:
             pick = self.rng.random(len(scene_ids)) < self.cfg.physics_prob
             if pick.any():
@@ -126,6 +127,17 @@ def load_init_weights(net: SRefiner, state: dict[str, torch.Tensor]) -> None:
             last.bias.zero_()
 
 
+def load_teacher(path: str, device: torch.device) -> SRefiner:
+    """A trained refiner checkpoint as a frozen, eval-mode teacher for `distill_loss`."""
+    state = load_checkpoint(path, device)
+    teacher = SRefiner(refiner_config_from_dict(state["config"])).to(device)
+    teacher.load_state_dict(state["state_dict"])
+    teacher.eval()
+    for p in teacher.parameters():
+        p.requires_grad_(False)
+    return teacher
+
+
 class RefinerTask:
     """The refiner's part of a training run (`model.harness.Task`): network, batches, loss, validation."""
 
@@ -140,6 +152,7 @@ class RefinerTask:
         torch.manual_seed(cfg.seed)
         self.net = SRefiner(cfg.model).to(device)
         self.lineage: list[dict[str, Any]] = []
+        self.teacher = load_teacher(cfg.teacher_checkpoint, device) if cfg.teacher_checkpoint else None
         if cfg.init_checkpoint:
             init = load_checkpoint(cfg.init_checkpoint, device)
             load_init_weights(self.net, init["state_dict"])
@@ -178,6 +191,10 @@ class RefinerTask:
             sample_scale,
             cfg.marginal_weight,
         )
+        if self.teacher is not None:
+            with torch.no_grad():
+                target = run_net(self.teacher, x)[-1]
+            loss = loss + cfg.distill_weight * distill_loss(out[-1], target, x["agent_mask"])
         return loss, len(batch.pose)
 
     def batches(

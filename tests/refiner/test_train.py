@@ -12,6 +12,7 @@ from helpers import SMALL_RECORDING, assert_replicas_identical_and_trained, torc
 from model.data.dataset import SceneDataset
 from model.harness import Dist, load_checkpoint
 from model.refiner.config import RefinerConfig, TrainConfig
+from model.refiner.train import run_net, to_device
 from model.refiner.train import trainer as make_trainer
 
 REPO = Path(__file__).resolve().parents[2]
@@ -98,6 +99,35 @@ def test_mixed_training_inputs_come_from_the_second_forecaster_per_scene(real_sc
         TrainConfig(mix_prob=0.5)
 
 
+def test_degraded_forecaster_is_a_third_training_source_never_in_validation(real_scenes, tmp_path):
+    import numpy as np
+
+    from model.data.scene import collate
+    from model.refiner.data import save_predictions
+    from model.refiner.train import ModeSource
+
+    scenes = real_scenes[:8]
+    rec = scenes[0].recording
+    ids = [(s.recording, s.window) for s in scenes]
+    for name, value in (("main", 1.0), ("other", 2.0), ("degraded", 3.0)):
+        modes = [np.full((s.num_agents, 6, 30, 2), value, np.float32) for s in scenes]
+        save_predictions(tmp_path / name, rec, modes, [s.window for s in scenes])
+    batch = collate(scenes)
+    cfg = TrainConfig(
+        pred_dir=str(tmp_path / "main"),
+        mix_pred_dir=str(tmp_path / "other"),
+        mix_prob=0.5,
+        degraded_pred_dir=str(tmp_path / "degraded"),
+        degraded_prob=0.5,
+    )
+    src = ModeSource(cfg, [rec])
+    drawn = np.concatenate([src(batch, ids, augment=True)[:, 0, 0, 0, 0] for _ in range(3)])
+    assert set(drawn.tolist()) == {1.0, 2.0, 3.0}  # every source drawn over 24 scene draws (seed 0)
+    assert (src(batch, ids, augment=False)[batch.agent_mask] == 1.0).all()  # validation reads pred_dir only
+    with pytest.raises(ValueError, match="degraded_pred_dir"):
+        TrainConfig(degraded_prob=0.2)
+
+
 def test_physics_inputs_mixed_per_scene_and_never_in_validation(real_scenes, tmp_path):
     import numpy as np
 
@@ -162,3 +192,46 @@ def test_a_stopped_and_resumed_run_equals_an_uninterrupted_one(cache_dir, tmp_pa
     resumed.fit()
     for a, b in zip(straight.task.net.parameters(), resumed.task.net.parameters(), strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+def test_a_narrower_student_learns_from_a_teacher_and_the_teacher_stays_frozen(cache_dir, tmp_path):
+    """Distillation: the distance to a (wider) teacher's output falls with training, the teacher's weights never
+    move, and the distance is the mean Euclidean one over real agents only (a 3-4-5 case, padding ignored)."""
+    from model.refiner.loss import distill_loss
+
+    ds = SceneDataset(cache_dir, [RECORDING])
+    wide = make_trainer(_cfg(cache_dir, tmp_path / "teacher"), Dist(), ds, None)
+    wide.train_epoch()
+    wide.save()
+    teacher_ckpt = str(tmp_path / "teacher" / "last.pt")
+    c = _cfg(cache_dir, tmp_path / "student", teacher_checkpoint=teacher_ckpt, distill_weight=1.0)
+    narrow = replace(c, epochs=8, model=replace(c.model, dim=16, heads=2))
+    student = make_trainer(narrow, Dist(), ds, None)
+    task = student.task
+    before = [p.clone() for p in task.teacher.parameters()]
+    idx = task.train_batches(0, Dist())[0]
+
+    def distance() -> float:
+        batch, modes, _ = task.prepare(ds, idx)
+        x = to_device(batch, modes, torch.device("cpu"))
+        with torch.no_grad():
+            return float(distill_loss(run_net(task.net, x)[-1], run_net(task.teacher, x)[-1], x["agent_mask"]))
+
+    start = distance()
+    for _ in range(6):
+        student.train_epoch()
+    distilled = distance()
+    alone = make_trainer(replace(narrow, distill_weight=0.0, teacher_checkpoint=""), Dist(), ds, None)
+    for _ in range(6):
+        alone.train_epoch()
+    task.net = alone.task.net  # the same student trained on the ground truth alone
+    assert distilled < start and distilled < distance()
+    for a, b in zip(before, task.teacher.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    teacher = torch.zeros(2, 3, 6, 30, 2)
+    mask = torch.tensor([[True, True, False], [True, False, False]])
+    student = teacher + torch.tensor([3.0, 4.0])
+    student[~mask] = 1e6  # padded agents: never counted
+    assert float(distill_loss(student, teacher, mask)) == pytest.approx(5.0)
+    with pytest.raises(ValueError, match="teacher_checkpoint"):
+        TrainConfig(distill_weight=1.0)
