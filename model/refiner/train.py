@@ -27,7 +27,7 @@ from model.data.interaction import default_data_root
 from model.data.scene import SceneBatch, collate, hide_history
 from model.harness import Dist, Harness, close_distributed, init_distributed, lineage_of, load_checkpoint, shard
 from model.physics import predict_physics
-from model.refiner.config import TrainConfig, config_to_dict, refiner_config_from_dict
+from model.refiner.config import RefinerConfig, TrainConfig, config_to_dict, refiner_config_from_dict
 from model.refiner.data import Predictions, gt_noise_modes, perturb_modes
 from model.refiner.loss import distill_loss, refinement_loss
 from model.refiner.network import SRefiner
@@ -127,10 +127,16 @@ def load_init_weights(net: SRefiner, state: dict[str, torch.Tensor]) -> None:
             last.bias.zero_()
 
 
-def load_teacher(path: str, device: torch.device) -> SRefiner:
-    """A trained refiner checkpoint as a frozen, eval-mode teacher for `distill_loss`."""
+def load_teacher(path: str, device: torch.device, student: RefinerConfig) -> SRefiner:
+    """A trained refiner checkpoint as a frozen, eval-mode teacher for `distill_loss`; it must read what the
+    student reads (K and T are fixed by the tensor contract; the forecaster's embeddings are not)."""
     state = load_checkpoint(path, device)
-    teacher = SRefiner(refiner_config_from_dict(state["config"])).to(device)
+    cfg = refiner_config_from_dict(state["config"])
+    if cfg.mode_embed_dim != student.mode_embed_dim:
+        raise ValueError(
+            f"teacher {path} reads mode embeddings of size {cfg.mode_embed_dim}, the student {student.mode_embed_dim}"
+        )
+    teacher = SRefiner(cfg).to(device)
     teacher.load_state_dict(state["state_dict"])
     teacher.eval()
     for p in teacher.parameters():
@@ -152,7 +158,7 @@ class RefinerTask:
         torch.manual_seed(cfg.seed)
         self.net = SRefiner(cfg.model).to(device)
         self.lineage: list[dict[str, Any]] = []
-        self.teacher = load_teacher(cfg.teacher_checkpoint, device) if cfg.teacher_checkpoint else None
+        self.teacher = load_teacher(cfg.teacher_checkpoint, device, cfg.model) if cfg.teacher_checkpoint else None
         if cfg.init_checkpoint:
             init = load_checkpoint(cfg.init_checkpoint, device)
             load_init_weights(self.net, init["state_dict"])

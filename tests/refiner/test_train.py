@@ -218,12 +218,10 @@ def test_a_narrower_student_learns_from_a_teacher_and_the_teacher_stays_frozen(c
             return float(distill_loss(run_net(task.net, x)[-1], run_net(task.teacher, x)[-1], x["agent_mask"]))
 
     start = distance()
-    for _ in range(6):
-        student.train_epoch()
+    student.fit()  # narrow.epochs = 8
     distilled = distance()
     alone = make_trainer(replace(narrow, distill_weight=0.0, teacher_checkpoint=""), Dist(), ds, None)
-    for _ in range(6):
-        alone.train_epoch()
+    alone.fit()
     task.net = alone.task.net  # the same student trained on the ground truth alone
     assert distilled < start and distilled < distance()
     for a, b in zip(before, task.teacher.parameters(), strict=True):
@@ -235,3 +233,11 @@ def test_a_narrower_student_learns_from_a_teacher_and_the_teacher_stays_frozen(c
     assert float(distill_loss(student, teacher, mask)) == pytest.approx(5.0)
     with pytest.raises(ValueError, match="teacher_checkpoint"):
         TrainConfig(distill_weight=1.0)
+    from model.harness import save_checkpoint
+    from model.refiner.config import config_to_dict
+    from model.refiner.network import SRefiner
+
+    reads_embeddings = RefinerConfig(dropout=0.0, mode_embed_dim=16)
+    save_checkpoint(tmp_path / "emb.pt", config_to_dict(reads_embeddings), SRefiner(reads_embeddings).state_dict(), {})
+    with pytest.raises(ValueError, match="teacher .* reads mode embeddings of size 16"):
+        make_trainer(replace(narrow, teacher_checkpoint=str(tmp_path / "emb.pt")), Dist(), ds, None)
