@@ -17,12 +17,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from model.cli_args import add_data_args
+from model.data.scene import VIEWS
 from model.paths import ARTIFACTS
 
 if TYPE_CHECKING:
     from model.data.scene import SceneBatch
 
-FORECASTERS = ("baseline", "baseline-no-history", "baseline-no-map", "physics")
+# the baseline reading each scene view (model.data.scene.VIEWS: "baseline", "baseline-no-history", ...), then physics
+FORECASTERS = (*(f"baseline-{v}".removesuffix("-full") for v in VIEWS), "physics")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
