@@ -26,14 +26,17 @@ def one_root(data_root, tmp_path_factory) -> Path:
     return root
 
 
-def _run(root: Path, tmp: Path, forecaster: str) -> dict:
+def _run(
+    root: Path, tmp: Path, forecaster: str, model_dir: Path = ARTIFACTS, forecaster_dir: Path | None = None
+) -> dict:
     out = tmp / f"{forecaster}.json"
     args = argparse.Namespace(
         data_root=root,
         cache_dir=tmp / "cache",
         report=out,
         predictions=None,
-        model_dir=ARTIFACTS,
+        model_dir=model_dir,
+        forecaster_dir=forecaster_dir,
         forecaster=forecaster,
         no_history=False,
         batch_size=32,
@@ -41,6 +44,15 @@ def _run(root: Path, tmp: Path, forecaster: str) -> dict:
     )
     assert evaluate.main(args) == 0
     return json.loads(out.read_text())
+
+
+def _dir_with(tmp: Path, name: str, model: str) -> Path:
+    """A directory holding only the shipped `model`.onnx and its sidecar (links)."""
+    d = tmp / name
+    d.mkdir()
+    for suffix in (".onnx", ".json"):
+        (d / f"{model}{suffix}").symlink_to(ARTIFACTS / f"{model}{suffix}")
+    return d
 
 
 def test_forecasters_share_scenes_and_the_blind_baseline_is_worse(one_root, tmp_path):
@@ -53,6 +65,22 @@ def test_forecasters_share_scenes_and_the_blind_baseline_is_worse(one_root, tmp_
     assert mapless["forecaster"] == "baseline-no-map"
     for r in (full, blind, mapless, physics):
         assert set(r["refined"]) == {"minJointADE", "minJointFDE", "minJointMR", "minJointMR_paper"}
+
+
+def test_the_forecaster_can_come_from_another_directory(one_root, tmp_path):
+    """--forecaster-dir: the modes from that directory's baseline, the refiner from --model-dir."""
+    refiner_only = _dir_with(tmp_path, "refiner_only", "refiner")
+    forecaster = _dir_with(tmp_path, "forecaster", "baseline")
+    split = _run(one_root, tmp_path, "baseline", model_dir=refiner_only, forecaster_dir=forecaster)
+    assert split["models"]["baseline"].startswith(str(forecaster)) and split["models"]["refiner"].startswith(
+        str(refiner_only)
+    )
+    together = _run(one_root, tmp_path, "baseline")
+    assert split["baseline"] == together["baseline"] and split["refined"] == together["refined"]
+    with pytest.raises(SystemExit, match="need .*baseline.onnx"):  # refiner_only has no baseline: named, no traceback
+        _run(one_root, tmp_path, "baseline", model_dir=refiner_only)
+    with pytest.raises(SystemExit, match="--forecaster physics uses none"):
+        _run(one_root, tmp_path, "physics", forecaster_dir=forecaster)
 
 
 def test_client_commands_take_scenes_from_whatever_root_they_get(one_root, tmp_path):

@@ -34,6 +34,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--predictions", type=Path, default=None, help="also write per-agent predictions (.npz)")
     p.add_argument("--model-dir", type=Path, default=ARTIFACTS, help="baseline.onnx and refiner.onnx")
     p.add_argument(
+        "--forecaster-dir",
+        type=Path,
+        default=None,
+        help="take the forecaster (baseline.onnx + sidecar, the baseline's tensor contract) from this directory "
+        "instead of --model-dir, e.g. a baseline you retrained or a cross-fitting fold's (`srefiner export "
+        "--baseline-ckpt artifacts/crossfit/fold_0.pt --out DIR`); the refiner stays --model-dir's",
+    )
+    p.add_argument(
         "--forecaster",
         choices=FORECASTERS,
         default="baseline",
@@ -71,6 +79,7 @@ def main(args: argparse.Namespace) -> int:
     from model.data.split import all_recordings
     from model.metrics import Accumulator, score_batch
     from model.physics import physics_modes
+    from service.errors import ContractError
     from tools.shipped_models import baseline_modes, load_baseline, load_refiner, refined_modes
 
     start = time.time()
@@ -78,8 +87,14 @@ def main(args: argparse.Namespace) -> int:
     if not recordings:
         raise SystemExit(f"{args.data_root}: no recordings (expected recorded_trackfiles/<LOCATION>/vehicle_tracks_*)")
     dataset = SceneDataset(args.cache_dir, recordings, data_root=args.data_root)
-    base = load_baseline(args.model_dir, args.threads) if args.forecaster.startswith("baseline") else None
-    ref = load_refiner(args.model_dir, args.threads)
+    if args.forecaster_dir is not None and not args.forecaster.startswith("baseline"):
+        raise SystemExit(f"--forecaster-dir names a baseline, but --forecaster {args.forecaster} uses none")
+    base_dir = args.model_dir if args.forecaster_dir is None else args.forecaster_dir
+    try:
+        base = load_baseline(base_dir, args.threads) if args.forecaster.startswith("baseline") else None
+        ref = load_refiner(args.model_dir, args.threads)
+    except ContractError as e:  # a missing or mismatched model file: the message names it
+        raise SystemExit(f"srefiner evaluate: {e}") from e
     acc_b, acc_r = Accumulator(), Accumulator()
     keep: dict[str, list[np.ndarray]] = {"agent_scene": [], "gt": [], "baseline": [], "refined": []}
     first = 0
