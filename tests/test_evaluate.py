@@ -69,18 +69,30 @@ def test_forecasters_share_scenes_and_the_blind_baseline_is_worse(one_root, tmp_
 
 def test_the_forecaster_can_come_from_another_directory(one_root, tmp_path):
     """--forecaster-dir: the modes from that directory's baseline, the refiner from --model-dir."""
+    from tools.cli import build_parser
+
+    argv = ["evaluate", "--report", "r.json", "--forecaster-dir", "fold0", "--model-dir", "ref"]
+    parsed = build_parser(argv).parse_args(argv)
+    assert parsed.forecaster_dir == Path("fold0") and parsed.model_dir == Path("ref")
     refiner_only = _dir_with(tmp_path, "refiner_only", "refiner")
     forecaster = _dir_with(tmp_path, "forecaster", "baseline")
     split = _run(one_root, tmp_path, "baseline", model_dir=refiner_only, forecaster_dir=forecaster)
     assert split["models"]["baseline"].startswith(str(forecaster)) and split["models"]["refiner"].startswith(
         str(refiner_only)
     )
+    for name in ("baseline", "refiner"):  # the report names the files that ran, not only their paths
+        sidecar = json.loads((ARTIFACTS / f"{name}.json").read_text())
+        assert split["model_versions"][name] == {"version": sidecar["version"], "sha256": sidecar["sha256"]}
     together = _run(one_root, tmp_path, "baseline")
     assert split["baseline"] == together["baseline"] and split["refined"] == together["refined"]
-    with pytest.raises(SystemExit, match="need .*baseline.onnx"):  # refiner_only has no baseline: named, no traceback
-        _run(one_root, tmp_path, "baseline", model_dir=refiner_only)
+    mapless = _run(one_root, tmp_path, "baseline-no-map", model_dir=refiner_only, forecaster_dir=forecaster)
+    assert mapless["baseline"] == _run(one_root, tmp_path, "baseline-no-map")["baseline"]
+    # refiner_only has no baseline: named in one line, before any data is read (this root does not exist)
+    with pytest.raises(SystemExit, match="need .*baseline.onnx"):
+        _run(tmp_path / "no_such_root", tmp_path, "baseline", model_dir=refiner_only)
     with pytest.raises(SystemExit, match="--forecaster physics uses none"):
         _run(one_root, tmp_path, "physics", forecaster_dir=forecaster)
+    assert _run(one_root, tmp_path, "physics")["model_versions"].keys() == {"refiner"}
 
 
 def test_client_commands_take_scenes_from_whatever_root_they_get(one_root, tmp_path):

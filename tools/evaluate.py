@@ -1,7 +1,8 @@
 """`srefiner evaluate`: the shipped ONNX models on every scene of every recording under a data root.
 
 Report keys are a stable contract: {"scenes", "scored_agents", "baseline": {"minJointADE", "minJointFDE",
-"minJointMR"}, "refined": {...}} with minJointMR the official INTERPRET definition. `--predictions` writes, for
+"minJointMR"}, "refined": {...}} with minJointMR the official INTERPRET definition, plus "models" (paths) and
+"model_versions" (each model's sidecar version and sha256). `--predictions` writes, for
 every scored agent, `agent_scene` (int [N]), `gt` (float32 [N, T, 2], scene frame), `baseline` and `refined`
 (float32 [N, K, T, 2]).
 """
@@ -32,7 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_data_args(p)
     p.add_argument("--report", type=Path, required=True, help="metrics JSON to write")
     p.add_argument("--predictions", type=Path, default=None, help="also write per-agent predictions (.npz)")
-    p.add_argument("--model-dir", type=Path, default=ARTIFACTS, help="baseline.onnx and refiner.onnx")
+    p.add_argument(
+        "--model-dir", type=Path, default=ARTIFACTS, help="refiner.onnx and baseline.onnx (unless --forecaster-dir)"
+    )
     p.add_argument(
         "--forecaster-dir",
         type=Path,
@@ -83,18 +86,20 @@ def main(args: argparse.Namespace) -> int:
     from tools.shipped_models import baseline_modes, load_baseline, load_refiner, refined_modes
 
     start = time.time()
-    recordings = all_recordings(args.data_root)
-    if not recordings:
-        raise SystemExit(f"{args.data_root}: no recordings (expected recorded_trackfiles/<LOCATION>/vehicle_tracks_*)")
-    dataset = SceneDataset(args.cache_dir, recordings, data_root=args.data_root)
     if args.forecaster_dir is not None and not args.forecaster.startswith("baseline"):
-        raise SystemExit(f"--forecaster-dir names a baseline, but --forecaster {args.forecaster} uses none")
+        raise SystemExit(
+            f"srefiner evaluate: --forecaster-dir names a baseline, but --forecaster {args.forecaster} uses none"
+        )
     base_dir = args.model_dir if args.forecaster_dir is None else args.forecaster_dir
-    try:
+    try:  # before any data is read, so a wrong directory fails at once
         base = load_baseline(base_dir, args.threads) if args.forecaster.startswith("baseline") else None
         ref = load_refiner(args.model_dir, args.threads)
     except ContractError as e:  # a missing or mismatched model file: the message names it
         raise SystemExit(f"srefiner evaluate: {e}") from e
+    recordings = all_recordings(args.data_root)
+    if not recordings:
+        raise SystemExit(f"{args.data_root}: no recordings (expected recorded_trackfiles/<LOCATION>/vehicle_tracks_*)")
+    dataset = SceneDataset(args.cache_dir, recordings, data_root=args.data_root)
     acc_b, acc_r = Accumulator(), Accumulator()
     keep: dict[str, list[np.ndarray]] = {"agent_scene": [], "gt": [], "baseline": [], "refined": []}
     first = 0
@@ -129,6 +134,11 @@ def main(args: argparse.Namespace) -> int:
         "models": {
             "baseline": str(base.path) if base else "physics reference",
             "refiner": str(ref.path) if ref else None,
+        },
+        "model_versions": {  # the sidecars' versions and the served files' sha256, which paths alone do not tell
+            name: {"version": m.meta.version, "sha256": m.meta.sha256}
+            for name, m in (("baseline", base), ("refiner", ref))
+            if m
         },
         "seconds": round(time.time() - start, 1),
     }
