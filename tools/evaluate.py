@@ -86,13 +86,14 @@ def main(args: argparse.Namespace) -> int:
     from tools.shipped_models import baseline_modes, load_baseline, load_refiner, refined_modes
 
     start = time.time()
-    if args.forecaster_dir is not None and not args.forecaster.startswith("baseline"):
+    reads_baseline = args.forecaster.startswith("baseline")
+    if args.forecaster_dir is not None and not reads_baseline:
         raise SystemExit(
             f"srefiner evaluate: --forecaster-dir names a baseline, but --forecaster {args.forecaster} uses none"
         )
     base_dir = args.model_dir if args.forecaster_dir is None else args.forecaster_dir
     try:  # before any data is read, so a wrong directory fails at once
-        base = load_baseline(base_dir, args.threads) if args.forecaster.startswith("baseline") else None
+        base = load_baseline(base_dir, args.threads) if reads_baseline else None
         ref = load_refiner(args.model_dir, args.threads)
     except ContractError as e:  # a missing or mismatched model file: the message names it
         raise SystemExit(f"srefiner evaluate: {e}") from e
