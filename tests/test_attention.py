@@ -45,3 +45,25 @@ def test_exponentials_of_the_floored_logits_never_underflow_to_subnormals():
     assert (e >= TINY).all() and np.isclose(e.min(), np.exp(-SOFTMAX_FLOOR), rtol=1e-5)
     unfloored = torch.exp(logits.masked_fill(~mask, -1e9) - logits.masked_fill(~mask, -1e9).amax(-1, keepdim=True))
     assert ((unfloored.numpy() > 0) & (unfloored.numpy() < TINY)).any()  # what the floor prevents
+
+
+def test_pair_terms_fold_the_pair_mlps_last_linear_with_the_same_values_and_gradients():
+    """EdgeBiasSelfAttention.pair_terms(h, after=mlp.last) = pair_terms(mlp(x)) with h = mlp.hidden(x): the
+    refiner's T-T edge MLP ends in a plain Linear, folded into the pair projection (one product fewer per pair)."""
+    from model.nn.attention import EdgeBiasSelfAttention
+    from model.nn.embedding import MLP
+
+    torch.manual_seed(0)
+    mlp, attn = MLP((11, 64, 64, 64)), EdgeBiasSelfAttention(64, 8)
+    x = torch.randn(2, 6, 5, 5, 11) * 3.0
+    hidden = mlp.hidden(x)
+    assert hidden.shape == (2, 6, 5, 5, 64) and mlp.last is mlp[-1]
+    folded, plain = attn.pair_terms(hidden, after=mlp.last), attn.pair_terms(mlp(x))
+    assert folded[0].shape == (2, 6, 8, 5, 5) and folded[1].shape == (2, 6, 5, 5, 64)
+    for a, b in zip(folded, plain, strict=True):
+        torch.testing.assert_close(a, b, atol=2e-5, rtol=1e-5)
+    params = (mlp.last.weight, mlp.last.bias, attn.pair.weight, attn.pair.bias, mlp[0].weight)
+    g_folded = torch.autograd.grad(sum(t.square().sum() for t in folded), params)
+    g_plain = torch.autograd.grad(sum(t.square().sum() for t in plain), params)
+    for a, b in zip(g_folded, g_plain, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-3, rtol=1e-4)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -49,9 +50,25 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one subcommand. A wrong model directory or data root (`ContractError`, `DataError`: the message names
+    the file) is one line, not a traceback; SREFINER_TRACEBACK=1 shows the traceback instead."""
+    from model.data.errors import DataError
+
+    user_errors: tuple[type[Exception], ...] = (DataError,)
+    try:  # service.errors needs grpc (the serve extra); without it no command can load a model, nor raise this
+        from service.errors import ContractError
+
+        user_errors = (*user_errors, ContractError)
+    except ImportError:
+        pass
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser(argv).parse_args(argv)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except user_errors as e:
+        if os.environ.get("SREFINER_TRACEBACK") == "1":
+            raise
+        raise SystemExit(f"srefiner {args.command}: {e}") from e
 
 
 if __name__ == "__main__":

@@ -59,13 +59,20 @@ def _load(path: Path, key: str | None) -> dict[str, np.ndarray] | None:
         return {k: z[k] for k in z.files if k not in ("key", "spec")}
 
 
+def _existing_map(data_root: Path, location: str) -> Path:
+    path = ia.map_path(data_root, location)
+    if not path.is_file():
+        raise DataError(f"{path}: map not found (expected DATA_ROOT/maps/<LOCATION>.osm)")
+    return path
+
+
 def _map_key(data_root: Path, location: str) -> str:
-    return _stat_key(ia.map_path(data_root, location))
+    return _stat_key(_existing_map(data_root, location))
 
 
 def _recording_key(data_root: Path, recording: str) -> str:
     location = recording.split("/")[0]
-    return _stat_key(ia.track_path(data_root, recording), ia.map_path(data_root, location))
+    return _stat_key(ia.track_path(data_root, recording), _existing_map(data_root, location))
 
 
 def ensure_map(data_root: Path | None, cache_dir: Path, location: str) -> LaneSet:

@@ -76,7 +76,8 @@ class NeighbourAttention(_Block):
         self.norm_kv = nn.LayerNorm(dim)
 
     def forward(self, x: Tensor, kv: Tensor, mask: Tensor) -> Tensor:
-        """x (..., D) queries; kv (..., M, D) per-query keys/values; mask (..., M) bool -> (..., D).
+        """x (..., D) queries; kv (..., M, D) per-query keys/values (leading axes broadcastable against x's, e.g.
+        one set of lanes for all modes of an agent); mask (..., M) bool -> (..., D).
 
         Heads without reshapes: the head-membership matrix sums each head's channels of q * k and spreads each
         head's weight back over its channels (two small MatMuls instead of dynamic-shape splits, which cost a
@@ -107,9 +108,15 @@ class EdgeBiasSelfAttention(_Block):
         super().__init__(dim, heads, dropout, ffn_mult, pair=True)
         self.norm = nn.LayerNorm(dim)
 
-    def pair_terms(self, pair: Tensor) -> tuple[Tensor, Tensor]:
-        """pair (..., N, N, D) or broadcastable -> (bias (..., H, N, N), value offsets (..., N, N, D))."""
+    def pair_terms(self, pair: Tensor, after: nn.Linear | None = None) -> tuple[Tensor, Tensor]:
+        """pair (..., N, N, D) or broadcastable -> (bias (..., H, N, N), value offsets (..., N, N, D)).
+
+        after: the pair feature is after(pair), the last Linear of the caller's pair MLP (no nonlinearity between
+        the two): folded into this projection, W_p (W_a h + b_a) + b_p = (W_p W_a) h + (W_p b_a + b_p), one product
+        per pair row fewer (constants of the exported graph; the same function, rounded in another order)."""
         w, b, d = self.pair.weight, self.pair.bias, self.pair.weight.shape[0] - self.heads
+        if after is not None:
+            w, b = w @ after.weight, w @ after.bias + b
         # two products with row blocks of the one weight (constants of the exported graph), not one product
         # sliced: slicing the (..., N, N, D + H) result would copy it
         bias = on_rows(lambda r: nn.functional.linear(r, w[d:], b[d:]), pair)

@@ -32,6 +32,24 @@ class MLP(nn.Sequential):
         """(..., dims[0]) -> (..., dims[-1]), computed on the rows as one 2-D matrix (`on_rows`)."""
         return on_rows(super().forward, x)
 
+    def hidden(self, x: Tensor) -> Tensor:
+        """(..., dims[0]) -> (..., dims[-2]): every layer but the last Linear, on rows, for a caller that folds
+        that Linear into its own next product (`EdgeBiasSelfAttention.pair_terms`)."""
+
+        def run(r: Tensor) -> Tensor:
+            for layer in list(self)[:-1]:
+                r = layer(r)
+            return r
+
+        return on_rows(run, x)
+
+    @property
+    def last(self) -> nn.Linear:
+        """The last Linear (what `hidden` leaves out)."""
+        layer = self[-1]
+        assert isinstance(layer, nn.Linear)
+        return layer
+
     def after_first(self, h: Tensor) -> Tensor:
         """The layers after the first Linear on its output h (..., dims[1]) -> (..., dims[-1]), for a first layer
         computed another way; call it on rows (`on_rows`) as forward does."""
@@ -46,19 +64,14 @@ class FourierEmbedding(nn.Module):
     Args:
         num_freqs: frequencies per coordinate, 1 / max_period * 2^j for j < num_freqs.
         max_period: longest period in input units (metres).
-        in_features: C, the input width, when `linear` is used (it builds the (C, C * num_freqs) phase matrix).
+        in_features: C, the input width, when `linear` is used (which checks it).
     """
-
-    spread: Tensor | None
 
     def __init__(self, num_freqs: int = 6, max_period: float = 128.0, in_features: int = 0) -> None:
         super().__init__()
         freqs = 2.0 * math.pi * (2.0 ** torch.arange(num_freqs, dtype=torch.float32)) / max_period
         self.register_buffer("freqs", freqs, persistent=False)
-        # kron(I_C, freqs): x @ spread = every coordinate times every frequency, coordinate-major (exact: one
-        # non-zero product per output)
-        spread = torch.kron(torch.eye(in_features, dtype=freqs.dtype), freqs.unsqueeze(0)) if in_features else None
-        self.register_buffer("spread", spread, persistent=False)
+        self.in_features = in_features
         self.max_period = max_period
 
     @property
@@ -75,17 +88,20 @@ class FourierEmbedding(nn.Module):
     def linear(self, x: Tensor, layer: nn.Linear) -> Tensor:
         """layer(self(x)) without the (..., C * expansion) feature tensor: (..., C) -> (..., out).
 
-        The phases come from one MatMul with `spread` (a broadcast multiply over a trailing axis of num_freqs is
-        slow in onnxruntime) and the layer's weight columns are regrouped by feature kind (constants in an
-        exported graph), so three MatMuls replace the Concat and the wide one. The same products as
-        layer(self(x)), summed in another order (about 0.1 ms less per 10-agent refiner inference)."""
-        if self.spread is None or self.spread.shape[0] != x.shape[-1]:
+        The phases are laid out frequency-major, (..., n, C) flattened: one multiply broadcast over a middle axis
+        whose inner span is C (a broadcast over a trailing axis of n is slow in onnxruntime, and a MatMul with
+        kron(I_C, freqs) costs C times the products). The layer's weight columns are regrouped to match
+        (constants in an exported graph), so three products replace the Concat and the wide one. The same
+        products as layer(self(x)), summed in another order."""
+        if self.in_features != x.shape[-1]:
             raise ValueError(f"FourierEmbedding.linear needs in_features={x.shape[-1]} at construction")
         if layer.in_features != x.shape[-1] * self.expansion:
             raise ValueError(f"layer reads {layer.in_features} features, not {x.shape[-1]} x {self.expansion}")
         n = int(self.freqs.shape[0])
         w = layer.weight.unflatten(1, (-1, self.expansion))  # (out, C, 1 + 2 n), columns of self(x) per coordinate
-        # exact in float32 (one non-zero product per phase); TF32 or autocast would round x here, ~0.1 rad at 150 m
-        phase = x @ self.spread  # (..., C * n)
+        # x_c * f_j, each one float product as in forward (TF32 or autocast would round x here, ~0.1 rad at 150 m)
+        phase = (x.unsqueeze(-2) * self.freqs.unsqueeze(-1)).flatten(-2)  # (..., n * C), frequency-major
+        sin_w = w[..., 1 : 1 + n].transpose(1, 2).flatten(1)  # (out, n * C), frequency-major like phase
+        cos_w = w[..., 1 + n :].transpose(1, 2).flatten(1)
         out = nn.functional.linear(x, w[..., 0] / self.max_period, layer.bias)  # a Gemm on rows
-        return out + torch.sin(phase) @ w[..., 1 : 1 + n].flatten(1).T + torch.cos(phase) @ w[..., 1 + n :].flatten(1).T
+        return out + torch.sin(phase) @ sin_w.T + torch.cos(phase) @ cos_w.T

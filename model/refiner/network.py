@@ -97,6 +97,10 @@ class SRefiner(nn.Module):
         return self.cfg.topology in ("softbraid_tt", "full_static", "full")
 
     @property
+    def _edge_bias(self) -> bool:
+        return self.cfg.tt_attention == "edge_bias"
+
+    @property
     def _tl_soft(self) -> bool:
         return self.cfg.topology in ("full_static", "full")
 
@@ -192,15 +196,18 @@ class SRefiner(nn.Module):
         pose_edge: Tensor | None,
     ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Keys and masks of one segment (kin: its (B, A, K, T', 6) kinematics, `_pieces`): tt_edge (B, K, A, A, D),
-        tt_mask (B, K, A, A), tl_kv (B, A, K, M, D), tl_mask."""
+        tt_mask (B, K, A, A), tl_kv (B, A, K', M, D) (K' = 1 when the lanes are chosen once per agent and the
+        topology has no lambda term, else K), tl_mask (B, A, K, M). With edge-bias attention tt_edge is tt_phi without
+        its last Linear (`MLP.hidden`), which the attention folds into its own pair projection."""
         cfg = self.cfg
         with torch.set_grad_enabled(torch.is_grad_enabled() and not cfg.detach_topology):
             tt, tt_mask, tl = self._geometry(kin, origin, rot, lanes, agent_mask)
-        if pose_edge is None:
-            tt_edge = self.tt_phi(tt.feat)
-        else:
-            tt_edge = self.tt_phi(pose_edge).unsqueeze(1)  # (B, 1, A, A, D), same for every mode
-        lane = self.lane_enc(torch.cat([tl.lanes_local.flatten(-2), tl.attr], -1))  # L_k^(i), (B, A, K, M, D)
+        pair = tt.feat if pose_edge is None else pose_edge
+        # edge-bias attention folds tt_phi's last Linear into its pair projection (`_attend`)
+        tt_edge = self.tt_phi.hidden(pair) if self._edge_bias else self.tt_phi(pair)
+        if pose_edge is not None:
+            tt_edge = tt_edge.unsqueeze(1)  # (B, 1, A, A, D), same for every mode
+        lane = self.lane_enc(torch.cat([tl.lanes_local.flatten(-2), tl.attr], -1))  # L_k^(i), (B, A, K', M, D)
         if self.tl_lambda is not None:
             lane = lane + self.tl_lambda(tl.feat)
         tl_mask = tl.valid & (tl.dist <= cfg.tl_radius) & agent_mask[:, :, None, None]
@@ -234,8 +241,8 @@ class SRefiner(nn.Module):
         diff = end.unsqueeze(2) - end.unsqueeze(3)  # (B, A, k, k', 2)
         return self.mode_edge(torch.cat([diff, safe_norm(diff).unsqueeze(-1)], -1))
 
-    @staticmethod
     def _attend(
+        self,
         stage: _Stage,
         feat: Tensor,
         tt_edge: Tensor,
@@ -249,7 +256,7 @@ class SRefiner(nn.Module):
         for i, (tt, tl) in enumerate(zip(stage.tt, stage.tl, strict=True)):
             f = feat.transpose(1, 2)  # (B, K, A, D)
             if isinstance(tt, EdgeBiasSelfAttention):  # phi(sigma(i <- j)) as a logit bias and a value offset
-                f = tt(f, *tt.pair_terms(tt_edge), tt_mask).transpose(1, 2)
+                f = tt(f, *tt.pair_terms(tt_edge, after=self.tt_phi.last), tt_mask).transpose(1, 2)
             else:  # keys F_j + phi(sigma(i <- j))
                 f = tt(f, f.unsqueeze(2) + tt_edge, tt_mask).transpose(1, 2)
             if mode_edge is not None:

@@ -35,9 +35,10 @@ class TrajTrajTopology(NamedTuple):
 class TrajLaneTopology(NamedTuple):
     """Per trajectory, the M gathered lanes.
 
-    idx (B, A, K, M) int64 lane indices; feat (B, A, K, M, TL_FEATURES) lambda(i <- k) in frame i;
-    dist (B, A, K, M) d_ik metres; lanes_local (B, A, K, M, P, 2) lane points in frame i;
-    attr (B, A, K, M, C) lane attributes; valid (B, A, K, M) real (not padded) lanes.
+    idx (B, A, K', M) int64 lane indices; feat (B, A, K, M, TL_FEATURES) lambda(i <- k) in frame i;
+    dist (B, A, K, M) d_ik metres; lanes_local (B, A, K', M, P, 2) lane points in frame i;
+    attr (B, A, K', M, C) lane attributes; valid (B, A, K', M) real (not padded) lanes. K' = K, or 1 when the
+    lanes are chosen once per agent (from its present position) and broadcast over its modes.
     """
 
     idx: Tensor
@@ -221,7 +222,8 @@ def closest_steps(traj: Tensor, lx: Tensor, ly: Tensor, search_stride: int = 1) 
     """t_ik: per trajectory and gathered lane, the first step whose waypoint is nearest to a lane point.
 
     Args:
-        traj: (B, A, K, T, 2) scene frame; lx, ly: (B, A, K, M, P) the gathered lanes' point coordinates.
+        traj: (B, A, K, T, 2) scene frame; lx, ly: (B, A, K', M, P) the gathered lanes' point coordinates (K' = K,
+            or 1: one set of lanes for all modes of an agent).
         search_stride: 1 = every step (exact); s > 1 = every s-th step first, then the 2s - 1 steps around the
             best of those (cheaper; differs only where the distance has two separate minima over time).
 
@@ -256,7 +258,8 @@ def traj_lane(
     Args:
         kin: (B, A, K, T, 6) scene-frame positions, velocities, accelerations (`kinematics`);
         origin (B, A, 2); rot (B, A, 2, 2); lanes: the scene's `lane_table`; k lanes per trajectory,
-        pre-selected on every `stride`-th waypoint (0: from the present position); search_stride: `closest_steps`.
+        pre-selected on every `stride`-th waypoint (0: from the present position, once per agent, so the gathered
+        lanes and their points in frame i are (B, A, 1, M, ...)); search_stride: `closest_steps`.
 
     Returns:
         lambda(i <- k) = [v_i, a_i at t_ik, d_ik, cos/sin theta_ik] in frame i, where t_ik is the step
@@ -265,11 +268,10 @@ def traj_lane(
     traj = kin[..., :2]
     if stride > 0:
         idx = preselect_lanes(traj, lanes.points, lanes.mask, k, stride)
-    else:  # from each agent's present position, the same lanes for all its modes
-        present = origin[:, :, None, None].expand(-1, -1, traj.shape[2], 1, -1)
-        idx = preselect_lanes(present, lanes.points, lanes.mask, k, 1)
+    else:  # from each agent's present position: one set of lanes per agent (a mode axis of 1), for all its modes
+        idx = preselect_lanes(origin[:, :, None, None], lanes.points, lanes.mask, k, 1)
     chosen = select_lanes(lanes, idx)
-    lx, ly = chosen.x, chosen.y  # (B, A, K, M, P)
+    lx, ly = chosen.x, chosen.y  # (B, A, K', M, P)
     # t_ik from waypoint-to-lane-point distances, then the exact point-to-polyline distance for that waypoint only
     onehot_t = _onehot(closest_steps(traj, lx, ly, search_stride), traj.shape[-2], traj)  # (B, A, K, M, T)
     at = _at_step(onehot_t, kin)  # (B, A, K, M, 6): C_ik, v_i, a_i at t_ik
@@ -283,5 +285,5 @@ def traj_lane(
     local = rotate_inv(torch.cat([motion, to_lane.unsqueeze(-2)], -2), rot_i)  # one rotation
     theta = soft_direction(local[..., 2, :], DIRECTION_SCALE)
     feat = torch.cat([local[..., :2, :].flatten(-2), d.unsqueeze(-1), theta], -1)
-    lanes_local = to_frame(lx, ly, origin[:, :, None, None, None], rot[:, :, None, None, None])  # (B, A, K, M, P, 2)
+    lanes_local = to_frame(lx, ly, origin[:, :, None, None, None], rot[:, :, None, None, None])  # (B, A, K', M, P, 2)
     return TrajLaneTopology(idx, feat, d, lanes_local, chosen.attr, chosen.valid)

@@ -47,11 +47,19 @@ def test_output_shape_and_first_iteration_is_a_refinement(real_inputs):
 
 
 @pytest.mark.parametrize(
-    ("topology", "context", "tt_attention"),
-    [*((t, False, "edge_keys") for t in TOPOLOGIES), ("full", True, "edge_keys"), ("full_static", True, "edge_bias")],
+    ("topology", "context", "tt_attention", "preselect_stride"),
+    [
+        *((t, False, "edge_keys", 10) for t in TOPOLOGIES),
+        ("full", True, "edge_keys", 10),
+        ("full_static", True, "edge_bias", 10),
+        ("full_static", True, "edge_bias", 0),  # lanes once per agent, broadcast over the modes
+        ("softbraid_tt", False, "edge_bias", 0),  # the same without the lambda term (no tl_lambda)
+    ],
 )
-def test_padded_agents_and_lanes_do_not_change_real_outputs(real_inputs, topology, context, tt_attention):
-    model = _model(topology, context=context, tt_attention=tt_attention)
+def test_padded_agents_and_lanes_do_not_change_real_outputs(
+    real_inputs, topology, context, tt_attention, preselect_stride
+):
+    model = _model(topology, context=context, tt_attention=tt_attention, preselect_stride=preselect_stride)
     x = real_inputs
     with torch.no_grad():
         ref = model(*model_args(x))
@@ -63,18 +71,20 @@ def test_padded_agents_and_lanes_do_not_change_real_outputs(real_inputs, topolog
 
 
 @pytest.mark.parametrize(
-    ("topology", "context", "tt_attention"),
+    ("topology", "context", "tt_attention", "preselect_stride"),
     [
-        ("full", False, "edge_keys"),
-        ("braid", False, "edge_keys"),
-        ("full", True, "edge_keys"),
-        ("full", True, "edge_bias"),
+        ("full", False, "edge_keys", 10),
+        ("braid", False, "edge_keys", 10),
+        ("full", True, "edge_keys", 10),
+        ("full", True, "edge_bias", 10),
+        ("full_static", True, "edge_bias", 0),
     ],
 )
 def test_rotating_and_translating_the_scene_rotates_and_translates_the_result(
-    real_inputs, topology, context, tt_attention
+    real_inputs, topology, context, tt_attention, preselect_stride
 ):
-    assert _equivariance_error(_model(topology, context=context, tt_attention=tt_attention), real_inputs) < 1e-9
+    model = _model(topology, context=context, tt_attention=tt_attention, preselect_stride=preselect_stride)
+    assert _equivariance_error(model, real_inputs) < 1e-9
 
 
 def _equivariance_error(model: SRefiner, x: dict[str, torch.Tensor]) -> float:
@@ -365,3 +375,41 @@ def test_deltas_in_the_path_frame_keep_padding_invariance_and_equivariance(real_
     assert (out - same_weights)[:, m].abs().amax() > 1e-4  # the same network, its deltas turned per step
     with pytest.raises(ValueError, match="delta_frame must be one of"):
         RefinerConfig(delta_frame="lane")
+
+
+@pytest.mark.parametrize("tt_attention", ["edge_keys", "edge_bias"])
+def test_the_tt_keys_are_the_edge_mlp_or_its_hidden_layers_for_the_folding_attention(real_inputs, tt_attention):
+    """Edge-keys attention adds tt_phi(sigma) to the keys; edge-bias attention gets tt_phi without its last Linear
+    and folds that Linear into its pair projection (`EdgeBiasSelfAttention.pair_terms(..., after=)`)."""
+    from model.refiner import topology as topo
+    from model.refiner.network import SRefiner as Net
+
+    model = _model("full_static", context=True, tt_attention=tt_attention)
+    x = real_inputs
+    origin, rot = x["pose"][..., :2], rotation(x["pose"][..., 2])
+    table = topo.lane_table(x["lanes"], x["lane_attr"], x["lane_mask"], 16)
+    kin = topo.kinematics(x["modes"], origin, model.cfg.dt)
+    with torch.no_grad():
+        tt_edge = Net._topology(model, kin, origin, rot, table, x["agent_mask"], None)[0]
+        feat = topo.traj_traj(kin, rot).feat
+        full, hidden = model.tt_phi(feat), model.tt_phi.hidden(feat)
+    assert not torch.allclose(full, hidden)
+    torch.testing.assert_close(tt_edge, full if tt_attention == "edge_keys" else hidden, rtol=0, atol=0)
+
+
+def test_present_pose_lanes_export_with_torch_parity(real_inputs, tmp_path):
+    """preselect_stride=0 (one set of lanes per agent, broadcast over its modes) exports and matches torch at sizes
+    other than the export example's."""
+    from model import io_spec
+    from model.export import example_inputs, export_onnx, parity_max_abs_err
+    from model.refiner.network import ExportWrapper
+
+    torch.manual_seed(0)
+    module = ExportWrapper(
+        SRefiner(RefinerConfig(topology="full_static", context=True, dim=16, heads=2, dropout=0.0, preselect_stride=0))
+    ).eval()
+    path = tmp_path / "refiner.onnx"
+    contract = io_spec.REFINER_CONTRACT
+    export_onnx(module, contract, example_inputs(contract), path, {"version": "0.0.1", "training_data": "x"})
+    for b, a, lanes in ((1, 1, 1), (2, 9, 30)):
+        assert parity_max_abs_err(module, contract, path, example_inputs(contract, b, a, lanes, seed=b)) < 1e-4

@@ -164,6 +164,10 @@ def test_present_pose_preselection_gives_every_mode_of_an_agent_the_same_lanes()
     kin = topo.kinematics(traj, torch.zeros(1, 1, 2), DT)
     table = _table(lanes, torch.ones(1, 3, dtype=torch.bool))
     rot = rotation(torch.zeros(1, 1))
-    per_mode = topo.traj_lane(kin, torch.zeros(1, 1, 2), rot, table, 1, 5).idx[0, 0, :, 0]
-    present = topo.traj_lane(kin, torch.zeros(1, 1, 2), rot, table, 1, 0).idx[0, 0, :, 0]
-    assert per_mode.tolist() != [2, 2] and present.tolist() == [2, 2]
+    per_mode = topo.traj_lane(kin, torch.zeros(1, 1, 2), rot, table, 1, 5)
+    present = topo.traj_lane(kin, torch.zeros(1, 1, 2), rot, table, 1, 0)
+    assert per_mode.idx[0, 0, :, 0].tolist() != [2, 2]
+    # one selection per agent (mode axis 1), read by both modes: features per mode, lanes once
+    assert present.idx.shape == (1, 1, 1, 1) and present.idx.item() == 2 and present.lanes_local.shape[2] == 1
+    assert present.feat.shape[:4] == (1, 1, 2, 1) and present.dist.shape == (1, 1, 2, 1)
+    assert present.dist[0, 0, 0, 0] != present.dist[0, 0, 1, 0]  # each mode's own distance to the lane

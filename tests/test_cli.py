@@ -1,0 +1,46 @@
+"""The `srefiner` entry point: a wrong model directory or data root is one line naming it, for every command."""
+
+from __future__ import annotations
+
+import pytest
+from helpers import SMALL_RECORDING
+
+from tools.cli import main
+
+
+def test_a_model_directory_without_models_is_one_line(data_root, tmp_path):
+    argv = ["--recording", SMALL_RECORDING, "--data-root", str(data_root), "--cache-dir", str(tmp_path / "cache")]
+    plot = ["plot", "--recording", f"{data_root}/recorded_trackfiles/{SMALL_RECORDING}.csv", "--window", "0"]
+    for cmd in (
+        ["bench", "--model-dir", str(tmp_path), "--iters", "1", "--scenes", "1", *argv],
+        [*plot, "--out", str(tmp_path / "p.png"), "--model-dir", str(tmp_path)],
+    ):
+        with pytest.raises(SystemExit) as e:
+            main(cmd)
+        message = str(e.value.code)
+        assert message.startswith(f"srefiner {cmd[0]}: baseline: need {tmp_path}/baseline.onnx"), message
+        assert "\n" not in message
+
+
+def test_a_data_root_without_the_map_or_the_recording_is_one_line(data_root, tmp_path):
+    with_map = tmp_path / "with_map"
+    with_map.mkdir()
+    (with_map / "maps").symlink_to(data_root / "maps")
+    for root, expected in (
+        (tmp_path / "empty", "maps/DR_USA_Intersection_EP0.osm: map not found"),
+        (with_map, f"{SMALL_RECORDING}.csv[.gz]: track file not found"),
+    ):
+        argv = ["--data-root", str(root), "--recording", SMALL_RECORDING, "--cache-dir", str(tmp_path / "cache")]
+        with pytest.raises(SystemExit) as e:
+            main(["bench", "--iters", "1", *argv])
+        message = str(e.value.code)
+        assert message.startswith("srefiner bench: ") and expected in message and "\n" not in message, message
+
+
+def test_the_traceback_is_there_when_asked_for(data_root, tmp_path, monkeypatch):
+    from service.errors import ContractError
+
+    monkeypatch.setenv("SREFINER_TRACEBACK", "1")
+    argv = ["--recording", SMALL_RECORDING, "--data-root", str(data_root), "--cache-dir", str(tmp_path / "cache")]
+    with pytest.raises(ContractError, match="need .*baseline.onnx"):
+        main(["bench", "--model-dir", str(tmp_path), "--iters", "1", "--scenes", "1", *argv])
