@@ -9,11 +9,22 @@ from tools.cli import main
 
 
 def test_a_model_directory_without_models_is_one_line(data_root, tmp_path):
-    argv = ["--recording", SMALL_RECORDING, "--data-root", str(data_root), "--cache-dir", str(tmp_path / "cache")]
-    plot = ["plot", "--recording", f"{data_root}/recorded_trackfiles/{SMALL_RECORDING}.csv", "--window", "0"]
+    where = ["--data-root", str(data_root), "--cache-dir", str(tmp_path / "cache")]
+    plot = ["plot", "--recording", SMALL_RECORDING, "--window", "0", "--out", str(tmp_path / "p.png"), *where]
     for cmd in (
-        ["bench", "--model-dir", str(tmp_path), "--iters", "1", "--scenes", "1", *argv],
-        [*plot, "--out", str(tmp_path / "p.png"), "--model-dir", str(tmp_path)],
+        [
+            "bench",
+            "--model-dir",
+            str(tmp_path),
+            "--iters",
+            "1",
+            "--scenes",
+            "1",
+            "--recording",
+            SMALL_RECORDING,
+            *where,
+        ],
+        [*plot, "--model-dir", str(tmp_path)],
     ):
         with pytest.raises(SystemExit) as e:
             main(cmd)
