@@ -69,7 +69,7 @@ def test_forecasters_share_scenes_and_the_blind_baseline_is_worse(one_root, tmp_
 
 def test_the_forecaster_can_come_from_another_directory(one_root, tmp_path):
     """--forecaster-dir: the modes from that directory's baseline, the refiner from --model-dir."""
-    from tools.cli import build_parser
+    from tools.cli import build_parser, main
 
     argv = ["evaluate", "--report", "r.json", "--forecaster-dir", "fold0", "--model-dir", "ref"]
     parsed = build_parser(argv).parse_args(argv)
@@ -88,8 +88,9 @@ def test_the_forecaster_can_come_from_another_directory(one_root, tmp_path):
     mapless = _run(one_root, tmp_path, "baseline-no-map", model_dir=refiner_only, forecaster_dir=forecaster)
     assert mapless["baseline"] == _run(one_root, tmp_path, "baseline-no-map")["baseline"]
     # refiner_only has no baseline: named in one line, before any data is read (this root does not exist)
+    cli = ["evaluate", "--data-root", str(tmp_path / "no_such_root"), "--report", str(tmp_path / "r.json")]
     with pytest.raises(SystemExit, match="need .*baseline.onnx"):
-        _run(tmp_path / "no_such_root", tmp_path, "baseline", model_dir=refiner_only)
+        main([*cli, "--cache-dir", str(tmp_path / "cache"), "--model-dir", str(refiner_only)])
     with pytest.raises(SystemExit, match="--forecaster physics uses none"):
         _run(one_root, tmp_path, "physics", forecaster_dir=forecaster)
     assert _run(one_root, tmp_path, "physics")["model_versions"].keys() == {"refiner"}

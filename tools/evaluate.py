@@ -82,7 +82,6 @@ def main(args: argparse.Namespace) -> int:
     from model.data.split import all_recordings
     from model.metrics import Accumulator, score_batch
     from model.physics import physics_modes
-    from service.errors import ContractError
     from tools.shipped_models import baseline_modes, load_baseline, load_refiner, refined_modes
 
     start = time.time()
@@ -92,11 +91,9 @@ def main(args: argparse.Namespace) -> int:
             f"srefiner evaluate: --forecaster-dir names a baseline, but --forecaster {args.forecaster} uses none"
         )
     base_dir = args.model_dir if args.forecaster_dir is None else args.forecaster_dir
-    try:  # before any data is read, so a wrong directory fails at once
-        base = load_baseline(base_dir, args.threads) if reads_baseline else None
-        ref = load_refiner(args.model_dir, args.threads)
-    except ContractError as e:  # a missing or mismatched model file: the message names it
-        raise SystemExit(f"srefiner evaluate: {e}") from e
+    # before any data is read, so a wrong directory fails at once (a ContractError naming the file: one line, tools.cli)
+    base = load_baseline(base_dir, args.threads) if reads_baseline else None
+    ref = load_refiner(args.model_dir, args.threads)
     recordings = all_recordings(args.data_root)
     if not recordings:
         raise SystemExit(f"{args.data_root}: no recordings (expected recorded_trackfiles/<LOCATION>/vehicle_tracks_*)")
