@@ -1,4 +1,4 @@
-"""The `srefiner` entry point: a wrong model directory or data root is one line naming it, for every command."""
+"""The `srefiner` entry point: a wrong model directory, data root, server address or setting is one line naming it."""
 
 from __future__ import annotations
 
@@ -55,3 +55,42 @@ def test_the_traceback_is_there_when_asked_for(data_root, tmp_path, monkeypatch)
     argv = ["--recording", SMALL_RECORDING, "--data-root", str(data_root), "--cache-dir", str(tmp_path / "cache")]
     with pytest.raises(ContractError, match="need .*baseline.onnx"):
         main(["bench", "--model-dir", str(tmp_path), "--iters", "1", "--scenes", "1", *argv])
+
+
+def _closed_port() -> int:
+    """A local port nothing listens on (bound, read, released)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_a_server_that_is_not_there_is_one_line(monkeypatch):
+    import tools.loadtest
+
+    target = f"127.0.0.1:{_closed_port()}"
+    monkeypatch.setattr(tools.loadtest, "READY_TIMEOUT_S", 0.5)
+    for cmd, expected in (
+        (["loadtest", "--synthetic", "--duration", "1"], f"no server ready at {target} within 0.5 s"),
+        (["fuzz", "--requests", "1"], "RPC failed: UNAVAILABLE: "),
+    ):
+        with pytest.raises(SystemExit) as e:
+            main([*cmd, "--target", target])
+        message = str(e.value.code)
+        assert message.startswith(f"srefiner {cmd[0]}: ") and expected in message and "\n" not in message, message
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "expected"),
+    [
+        ("--channels", "0", "must be >= 1, got 0"),
+        ("--concurrency", "-2", "must be >= 1"),
+        ("--duration", "0", "must be > 0, got 0"),
+    ],
+)
+def test_load_test_settings_are_checked(flag, value, expected, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["loadtest", flag, value])
+    assert e.value.code == 2
+    assert f"argument {flag}: {expected}" in capsys.readouterr().err

@@ -51,14 +51,17 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one subcommand. A wrong model directory or data root (`ContractError`, `DataError`: the message names
-    the file) is one line, not a traceback; SREFINER_TRACEBACK=1 shows the traceback instead."""
+    the file), or a server that cannot be reached or refuses a call (`ConnectionError`, `grpc.RpcError`), is one
+    line, not a traceback; SREFINER_TRACEBACK=1 shows the traceback instead."""
     from model.data.errors import DataError
 
-    user_errors: tuple[type[Exception], ...] = (DataError,)
-    try:  # service.errors needs grpc (the serve extra); without it no command can load a model, nor raise this
+    user_errors: tuple[type[Exception], ...] = (DataError, ConnectionError)
+    try:  # grpc is the serve extra; without it no command can load a model or call a server, nor raise these
+        import grpc
+
         from service.errors import ContractError
 
-        user_errors = (*user_errors, ContractError)
+        user_errors = (*user_errors, ContractError, grpc.RpcError)
     except ImportError:
         pass
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -68,7 +71,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except user_errors as e:
         if os.environ.get("SREFINER_TRACEBACK") == "1":
             raise
-        raise SystemExit(f"srefiner {args.command}: {e}") from e
+        raise SystemExit(f"srefiner {args.command}: {_one_line(e)}") from e
+
+
+def _one_line(e: Exception) -> str:
+    """The error as one line; a failed RPC as its status code and details (a server's answer, or gRPC's own
+    UNAVAILABLE when nothing listens at the target)."""
+    code, details = getattr(e, "code", None), getattr(e, "details", None)
+    if callable(code) and callable(details):  # grpc.RpcError raised by a call
+        return f"RPC failed: {code().name}: {details()}"
+    return str(e)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 Requests are serialised once up front and sent as raw bytes, so the client spends its CPU on gRPC only.
 Scenes: real ones from --data-root (modes from the baseline ONNX in --model-dir), or --synthetic.
 Closed-loop report: requests, scenes, errors {CODE: n} (RPC codes, and "scene:CODE" for per-scene statuses),
-throughput_scenes_per_s, latency_ms {p50, p90, p99, max}, plus the settings.
+throughput_scenes_per_s, latency_ms {p50, p90, p99, max}, plus the settings. `--channels N` spreads the workers
+over N connections (N clients; one connection is one planner): SO_REUSEPORT spreads connections, not calls.
 Open loop (`--rate R`: R requests per second, Poisson or fixed arrivals, independent of the answers, so
 overload is offered rather than self-limited): codes, goodput (OK scenes per second), latency of admitted
 (OK) requests, latency of the server's refusals (RESOURCE_EXHAUSTED, and DEADLINE_EXCEEDED answered before
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import itertools
 import json
 import time
@@ -30,6 +32,7 @@ from service.client import CODE_NAMES, channel_options
 
 METHOD = "/srefiner.v1.RefinerService/Refine"
 BACKOFF_S = 0.005  # closed loop: pause of a worker after RESOURCE_EXHAUSTED
+READY_TIMEOUT_S = 10.0  # how long a channel may take to connect before the load test gives up
 K, T = io_spec.NUM_MODES, io_spec.FUT_STEPS
 
 
@@ -37,6 +40,14 @@ def build_requests(scenes: list[pb.Scene], per_request: int, count: int = 64) ->
     """`count` serialised RefineRequests of `per_request` scenes each, cycling through `scenes`."""
     cyc = itertools.cycle(scenes)
     return [pb.RefineRequest(scenes=[next(cyc) for _ in range(per_request)]).SerializeToString() for _ in range(count)]
+
+
+async def _ready(ch: grpc.aio.Channel, target: str) -> None:
+    """Wait until `ch` is connected; ConnectionError (one line from `srefiner`) after READY_TIMEOUT_S."""
+    try:
+        await asyncio.wait_for(ch.channel_ready(), READY_TIMEOUT_S)
+    except asyncio.TimeoutError:
+        raise ConnectionError(f"no server ready at {target} within {READY_TIMEOUT_S:g} s (see --target)") from None
 
 
 async def run_load(
@@ -47,19 +58,29 @@ async def run_load(
     timeout_s: float = 1.0,
     max_requests: int = 1_000_000,
     metadata: tuple = (),
+    channels: int = 1,
 ) -> dict[str, Any]:
-    """Closed loop: each worker sends, waits, repeats until `duration_s` or `max_requests` in total."""
+    """Closed loop: each worker sends, waits, repeats until `duration_s` or `max_requests` in total.
+
+    `channels` > 1 opens that many channels, each its own connection (a local subchannel pool), worker w
+    using channel w % channels: several clients, as the kernel's SO_REUSEPORT spreads connections, not calls."""
     latencies: list[float] = []
     errors: Counter[str] = Counter()
     scenes = 0
     sent = itertools.count()
-    async with grpc.aio.insecure_channel(target, options=channel_options()) as ch:
-        call = ch.unary_unary(METHOD)  # bytes in, bytes out
-        await ch.channel_ready()
+    opts = channel_options() + ([("grpc.use_local_subchannel_pool", 1)] if channels > 1 else [])
+    async with contextlib.AsyncExitStack() as stack:
+        chs = [
+            await stack.enter_async_context(grpc.aio.insecure_channel(target, options=opts)) for _ in range(channels)
+        ]
+        calls = [ch.unary_unary(METHOD) for ch in chs]  # bytes in, bytes out
+        for ch in chs:
+            await _ready(ch, target)
         end = time.perf_counter() + duration_s
 
         async def worker(w: int) -> None:
             nonlocal scenes
+            call = calls[w % channels]
             while time.perf_counter() < end and (i := next(sent)) < max_requests:
                 body = requests[(i + w) % len(requests)]
                 t0 = time.perf_counter()
@@ -114,6 +135,12 @@ def scene_latency_totals(metrics_url: str, method: str = "Refine") -> tuple[floa
     return total, count
 
 
+def _all_totals(urls: list[str]) -> tuple[float, float]:
+    """`scene_latency_totals` summed over several servers (one per process behind a shared port)."""
+    totals = [scene_latency_totals(u) for u in urls]
+    return sum(t[0] for t in totals), sum(t[1] for t in totals)
+
+
 def server_agreement(
     before: tuple[float, float], after: tuple[float, float], client: dict[str, Any], scenes_per_request: int
 ) -> dict[str, float]:
@@ -152,7 +179,7 @@ async def run_open_loop(
     ok_scenes = 0
     async with grpc.aio.insecure_channel(target, options=channel_options()) as ch:
         call = ch.unary_unary(METHOD)
-        await ch.channel_ready()
+        await _ready(ch, target)
         t_start = time.perf_counter()
 
         async def one(i: int) -> None:
@@ -269,16 +296,25 @@ def run(args: argparse.Namespace) -> int:
             )
         )
     else:
-        before = scene_latency_totals(args.metrics_url) if args.metrics_url else None
+        before = _all_totals(args.metrics_url) if args.metrics_url else None
         report = asyncio.run(
-            run_load(args.target, requests, args.concurrency, args.duration, args.timeout_s, metadata=metadata)
+            run_load(
+                args.target,
+                requests,
+                args.concurrency,
+                args.duration,
+                args.timeout_s,
+                metadata=metadata,
+                channels=args.channels,
+            )
         )
         if before is not None:
-            after = scene_latency_totals(args.metrics_url)
+            after = _all_totals(args.metrics_url)
             report["server_histogram"] = server_agreement(before, after, report, args.scenes_per_request)
     report |= {
         "target": args.target,
         "concurrency": None if args.rate else args.concurrency,
+        "channels": None if args.rate else args.channels,
         "duration_s": args.duration,
         "scenes_per_request": args.scenes_per_request,
         "source": "synthetic" if args.synthetic else f"{scenes[0].scene_id.split('#')[0]} ({len(scenes)} scenes)",
@@ -292,26 +328,48 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _at_least_one(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not value > 0:  # also NaN
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("loadtest", help="bounded closed-loop gRPC load against a server")
     p.add_argument("--target", default="127.0.0.1:50051")
     p.add_argument("--data-root", help="INTERACTION root (default $SREFINER_DATA_ROOT or ../shared/data/interaction)")
     p.add_argument("--recording", help="default: the first validation recording under --data-root, else its first")
     p.add_argument("--cache-dir", default=str(paths.SCENE_CACHE))
-    p.add_argument("--num-scenes", type=int, default=64, help="distinct real scenes to cycle through")
+    p.add_argument("--num-scenes", type=_at_least_one, default=64, help="distinct real scenes to cycle through")
     p.add_argument("--model-dir", default=str(paths.ARTIFACTS), help="baseline ONNX producing the input modes")
     p.add_argument("--synthetic", action="store_true", help="synthetic scenes instead of real ones")
-    p.add_argument("--concurrency", type=int, default=8)
-    p.add_argument("--duration", type=float, default=10.0, help="seconds (bounded)")
-    p.add_argument("--scenes-per-request", type=int, default=1)
-    p.add_argument("--timeout-s", type=float, default=1.0, help="per-RPC deadline")
-    p.add_argument("--rate", type=float, help="open loop: offered requests per second (else closed loop)")
+    p.add_argument("--concurrency", type=_at_least_one, default=8)
+    p.add_argument(
+        "--channels",
+        type=_at_least_one,
+        default=1,
+        help="closed loop: connections the workers share round-robin (several clients; default 1, one planner)",
+    )
+    p.add_argument("--duration", type=_positive, default=10.0, help="seconds (bounded)")
+    p.add_argument("--scenes-per-request", type=_at_least_one, default=1)
+    p.add_argument("--timeout-s", type=_positive, default=1.0, help="per-RPC deadline")
+    p.add_argument("--rate", type=_positive, help="open loop: offered requests per second (else closed loop)")
     p.add_argument("--arrivals", choices=("poisson", "fixed"), default="poisson", help="open-loop arrivals")
     p.add_argument("--token-file", help="file holding the bearer token to send")
     p.add_argument(
         "--metrics-url",
+        action="append",
         help="the server's /metrics (e.g. http://127.0.0.1:9464/metrics): compare "
-        "its per-scene latency histogram with the client's figure (closed loop)",
+        "its per-scene latency histogram with the client's figure (closed loop); repeat it for every process "
+        "of a server shared by several (--reuse-port), so that all of their scenes count",
     )
     p.add_argument("--report", help="write the JSON report here")
     p.set_defaults(func=run)
