@@ -17,3 +17,7 @@ class ServiceError(Exception):
 
 class ContractError(RuntimeError):
     """A loaded ONNX model does not match model.io_spec, or its sidecar JSON does not match the file."""
+
+
+class ServerUnavailable(ConnectionError):
+    """A client command found no server (or no metrics endpoint) answering at the address it was given."""

@@ -66,13 +66,18 @@ def _closed_port() -> int:
         return int(s.getsockname()[1])
 
 
+@pytest.mark.timeout(60)
 def test_a_server_that_is_not_there_is_one_line(monkeypatch):
     import tools.loadtest
 
-    target = f"127.0.0.1:{_closed_port()}"
+    port = _closed_port()
+    target, metrics = f"127.0.0.1:{port}", f"http://127.0.0.1:{port}/metrics"
     monkeypatch.setattr(tools.loadtest, "READY_TIMEOUT_S", 0.5)
+    load = ["loadtest", "--synthetic", "--duration", "1"]
     for cmd, expected in (
-        (["loadtest", "--synthetic", "--duration", "1"], f"no server ready at {target} within 0.5 s"),
+        (load, f"no server ready at {target} within 0.5 s"),
+        ([*load, "--channels", "3"], f"no server ready at {target} within 0.5 s"),
+        ([*load, "--metrics-url", metrics], f"no metrics at {metrics}: "),
         (["fuzz", "--requests", "1"], "RPC failed: UNAVAILABLE: "),
     ):
         with pytest.raises(SystemExit) as e:
@@ -81,12 +86,33 @@ def test_a_server_that_is_not_there_is_one_line(monkeypatch):
         assert message.startswith(f"srefiner {cmd[0]}: ") and expected in message and "\n" not in message, message
 
 
+def test_an_rpc_error_without_details_is_still_one_line():
+    import grpc
+
+    from tools.cli import _one_line
+
+    assert _one_line(grpc.RpcError()) == "RpcError"
+    assert _one_line(ValueError("two\nlines")) == "two lines"
+
+    class Failed(grpc.RpcError):
+        def code(self) -> grpc.StatusCode:
+            return grpc.StatusCode.RESOURCE_EXHAUSTED
+
+        def details(self) -> None:
+            return None
+
+    assert _one_line(Failed()) == "RPC failed: RESOURCE_EXHAUSTED:"
+
+
 @pytest.mark.parametrize(
     ("flag", "value", "expected"),
     [
         ("--channels", "0", "must be >= 1, got 0"),
         ("--concurrency", "-2", "must be >= 1"),
-        ("--duration", "0", "must be > 0, got 0"),
+        ("--concurrency", "abc", "not a whole number: 'abc'"),
+        ("--duration", "0", "must be a finite number > 0, got 0"),
+        ("--duration", "inf", "must be a finite number > 0, got inf"),
+        ("--rate", "nan", "must be a finite number > 0, got nan"),
     ],
 )
 def test_load_test_settings_are_checked(flag, value, expected, capsys):
@@ -94,3 +120,23 @@ def test_load_test_settings_are_checked(flag, value, expected, capsys):
         main(["loadtest", flag, value])
     assert e.value.code == 2
     assert f"argument {flag}: {expected}" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--channels", "9"], "--channels 9 exceeds --concurrency 8"),
+        (["--rate", "5", "--channels", "2"], "--channels is for the closed loop"),
+    ],
+)
+def test_load_test_settings_that_contradict_each_other_are_one_line(argv, expected):
+    with pytest.raises(SystemExit) as e:
+        main(["loadtest", "--synthetic", *argv])
+    assert str(e.value.code).startswith(f"srefiner loadtest: {expected}"), e.value.code
+
+
+def test_every_metrics_url_given_is_kept():
+    from tools.cli import build_parser
+
+    argv = ["loadtest", "--metrics-url", "http://a/metrics", "--metrics-url", "http://b/metrics"]
+    assert build_parser(argv).parse_args(argv).metrics_url == ["http://a/metrics", "http://b/metrics"]

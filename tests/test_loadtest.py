@@ -60,24 +60,24 @@ def test_histograms_of_several_processes_are_summed():
         ]
         return ("\n".join(lines) + "\n").encode()
 
-    servers = []
-    for body in (exposition(0.5, 10), exposition(0.25, 4)):
-
-        class Handler(BaseHTTPRequestHandler):
-            payload = body
-
-            def do_GET(self) -> None:
-                self.send_response(200)
-                self.end_headers()
-                self.wfile.write(self.payload)
-
-            def log_message(self, *args: object) -> None:
-                pass
-
-        srv = HTTPServer(("127.0.0.1", 0), Handler)
-        threading.Thread(target=srv.serve_forever, daemon=True).start()
-        servers.append(srv)
+    servers: list[HTTPServer] = []
     try:
+        for body in (exposition(0.5, 10), exposition(0.25, 4)):
+
+            class Handler(BaseHTTPRequestHandler):
+                payload = body
+
+                def do_GET(self) -> None:
+                    self.send_response(200)
+                    self.end_headers()
+                    self.wfile.write(self.payload)
+
+                def log_message(self, *args: object) -> None:
+                    pass
+
+            srv = HTTPServer(("127.0.0.1", 0), Handler)
+            threading.Thread(target=srv.serve_forever, daemon=True).start()
+            servers.append(srv)
         urls = [f"http://127.0.0.1:{s.server_address[1]}/metrics" for s in servers]
         assert _all_totals(urls) == pytest.approx((0.75, 14.0))
         assert _all_totals(urls[:1]) == pytest.approx((0.5, 10.0))

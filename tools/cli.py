@@ -51,17 +51,17 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one subcommand. A wrong model directory or data root (`ContractError`, `DataError`: the message names
-    the file), or a server that cannot be reached or refuses a call (`ConnectionError`, `grpc.RpcError`), is one
+    the file), or a server that cannot be reached or refuses a call (`ServerUnavailable`, `grpc.RpcError`), is one
     line, not a traceback; SREFINER_TRACEBACK=1 shows the traceback instead."""
     from model.data.errors import DataError
 
-    user_errors: tuple[type[Exception], ...] = (DataError, ConnectionError)
+    user_errors: tuple[type[Exception], ...] = (DataError,)
     try:  # grpc is the serve extra; without it no command can load a model or call a server, nor raise these
         import grpc
 
-        from service.errors import ContractError
+        from service.errors import ContractError, ServerUnavailable
 
-        user_errors = (*user_errors, ContractError, grpc.RpcError)
+        user_errors = (*user_errors, ContractError, ServerUnavailable, grpc.RpcError)
     except ImportError:
         pass
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -79,8 +79,11 @@ def _one_line(e: Exception) -> str:
     UNAVAILABLE when nothing listens at the target)."""
     code, details = getattr(e, "code", None), getattr(e, "details", None)
     if callable(code) and callable(details):  # grpc.RpcError raised by a call
-        return f"RPC failed: {code().name}: {details()}"
-    return str(e)
+        status = code()
+        text = f"RPC failed: {getattr(status, 'name', status)}: {details() or ''}"
+    else:
+        text = str(e) or type(e).__name__
+    return " ".join(text.split())
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import asyncio
 import contextlib
 import itertools
 import json
+import math
 import time
 from collections import Counter
 from typing import Any
@@ -29,6 +30,7 @@ import numpy as np
 from model import io_spec, paths
 from service._proto import refiner_pb2 as pb
 from service.client import CODE_NAMES, channel_options
+from service.errors import ServerUnavailable
 
 METHOD = "/srefiner.v1.RefinerService/Refine"
 BACKOFF_S = 0.005  # closed loop: pause of a worker after RESOURCE_EXHAUSTED
@@ -42,12 +44,13 @@ def build_requests(scenes: list[pb.Scene], per_request: int, count: int = 64) ->
     return [pb.RefineRequest(scenes=[next(cyc) for _ in range(per_request)]).SerializeToString() for _ in range(count)]
 
 
-async def _ready(ch: grpc.aio.Channel, target: str) -> None:
-    """Wait until `ch` is connected; ConnectionError (one line from `srefiner`) after READY_TIMEOUT_S."""
+async def _ready(chs: list[grpc.aio.Channel], target: str) -> None:
+    """Wait until every channel is connected, READY_TIMEOUT_S for all of them together; else ServerUnavailable
+    (one line from `srefiner`)."""
     try:
-        await asyncio.wait_for(ch.channel_ready(), READY_TIMEOUT_S)
+        await asyncio.wait_for(asyncio.gather(*(ch.channel_ready() for ch in chs)), READY_TIMEOUT_S)
     except asyncio.TimeoutError:
-        raise ConnectionError(f"no server ready at {target} within {READY_TIMEOUT_S:g} s (see --target)") from None
+        raise ServerUnavailable(f"no server ready at {target} within {READY_TIMEOUT_S:g} s (see --target)") from None
 
 
 async def run_load(
@@ -74,8 +77,7 @@ async def run_load(
             await stack.enter_async_context(grpc.aio.insecure_channel(target, options=opts)) for _ in range(channels)
         ]
         calls = [ch.unary_unary(METHOD) for ch in chs]  # bytes in, bytes out
-        for ch in chs:
-            await _ready(ch, target)
+        await _ready(chs, target)
         end = time.perf_counter() + duration_s
 
         async def worker(w: int) -> None:
@@ -119,8 +121,11 @@ def scene_latency_totals(metrics_url: str, method: str = "Refine") -> tuple[floa
 
     from prometheus_client.parser import text_string_to_metric_families
 
-    with urllib.request.urlopen(metrics_url, timeout=5) as r:  # noqa: S310 - a URL the user gives
-        text = r.read().decode()
+    try:
+        with urllib.request.urlopen(metrics_url, timeout=5) as r:  # noqa: S310 - a URL the user gives
+            text = r.read().decode()
+    except (OSError, ValueError) as e:  # URLError, refused, timed out; ValueError: not a URL
+        raise ServerUnavailable(f"no metrics at {metrics_url}: {getattr(e, 'reason', e)}") from None
     total = count = 0.0
     for fam in text_string_to_metric_families(text):
         if fam.name != "srefiner_scene_latency_seconds":
@@ -179,7 +184,7 @@ async def run_open_loop(
     ok_scenes = 0
     async with grpc.aio.insecure_channel(target, options=channel_options()) as ch:
         call = ch.unary_unary(METHOD)
-        await _ready(ch, target)
+        await _ready([ch], target)
         t_start = time.perf_counter()
 
         async def one(i: int) -> None:
@@ -277,8 +282,21 @@ def _scenes(args: argparse.Namespace) -> list[pb.Scene]:
     return to_protos(scenes, modes)
 
 
+def _check(args: argparse.Namespace) -> None:
+    """Settings that only make sense together: one line, as `srefiner`'s other errors."""
+    if args.rate and args.channels is not None:
+        raise SystemExit("srefiner loadtest: --channels is for the closed loop; --rate uses one connection")
+    if args.channels is not None and args.channels > args.concurrency:
+        raise SystemExit(
+            f"srefiner loadtest: --channels {args.channels} exceeds --concurrency {args.concurrency} "
+            "(a connection without a worker carries no calls)"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     from service.client import read_token, token_metadata
+
+    _check(args)
 
     scenes = _scenes(args)
     requests = build_requests(scenes, args.scenes_per_request)
@@ -305,16 +323,19 @@ def run(args: argparse.Namespace) -> int:
                 args.duration,
                 args.timeout_s,
                 metadata=metadata,
-                channels=args.channels,
+                channels=args.channels or 1,
             )
         )
         if before is not None:
-            after = _all_totals(args.metrics_url)
-            report["server_histogram"] = server_agreement(before, after, report, args.scenes_per_request)
+            try:  # a server gone during the load must not cost the report
+                after = _all_totals(args.metrics_url)
+                report["server_histogram"] = server_agreement(before, after, report, args.scenes_per_request)
+            except ServerUnavailable as e:
+                report["server_histogram"] = {"error": str(e)}
     report |= {
         "target": args.target,
         "concurrency": None if args.rate else args.concurrency,
-        "channels": None if args.rate else args.channels,
+        "channels": None if args.rate else args.channels or 1,
         "duration_s": args.duration,
         "scenes_per_request": args.scenes_per_request,
         "source": "synthetic" if args.synthetic else f"{scenes[0].scene_id.split('#')[0]} ({len(scenes)} scenes)",
@@ -329,16 +350,22 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _at_least_one(text: str) -> int:
-    value = int(text)
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
     return value
 
 
 def _positive(text: str) -> float:
-    value = float(text)
-    if not value > 0:  # also NaN
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0 and math.isfinite(value)):  # NaN fails the first, inf the second
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return value
 
 
@@ -355,8 +382,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--channels",
         type=_at_least_one,
-        default=1,
-        help="closed loop: connections the workers share round-robin (several clients; default 1, one planner)",
+        help="closed loop: connections the workers take in turn, at most --concurrency (several clients; "
+        "default 1, one planner)",
     )
     p.add_argument("--duration", type=_positive, default=10.0, help="seconds (bounded)")
     p.add_argument("--scenes-per-request", type=_at_least_one, default=1)
