@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from helpers import SMALL_RECORDING
+from helpers import SMALL_RECORDING, free_port
 
 from tools.cli import main
 
@@ -57,20 +57,11 @@ def test_the_traceback_is_there_when_asked_for(data_root, tmp_path, monkeypatch)
         main(["bench", "--model-dir", str(tmp_path), "--iters", "1", "--scenes", "1", *argv])
 
 
-def _closed_port() -> int:
-    """A local port nothing listens on (bound, read, released)."""
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.mark.timeout(60)
 def test_a_server_that_is_not_there_is_one_line(monkeypatch):
     import tools.loadtest
 
-    port = _closed_port()
+    port = free_port()  # nothing listens there
     target, metrics = f"127.0.0.1:{port}", f"http://127.0.0.1:{port}/metrics"
     monkeypatch.setattr(tools.loadtest, "READY_TIMEOUT_S", 0.5)
     load = ["loadtest", "--synthetic", "--duration", "1"]

@@ -34,7 +34,7 @@ from service.errors import ServerUnavailable
 
 METHOD = "/srefiner.v1.RefinerService/Refine"
 BACKOFF_S = 0.005  # closed loop: pause of a worker after RESOURCE_EXHAUSTED
-READY_TIMEOUT_S = 10.0  # how long a channel may take to connect before the load test gives up
+READY_TIMEOUT_S = 10.0  # how long the channels may take to connect, all together, before the load test gives up
 K, T = io_spec.NUM_MODES, io_spec.FUT_STEPS
 
 
@@ -297,7 +297,7 @@ def run(args: argparse.Namespace) -> int:
     from service.client import read_token, token_metadata
 
     _check(args)
-
+    channels = args.channels or 1
     scenes = _scenes(args)
     requests = build_requests(scenes, args.scenes_per_request)
     metadata = token_metadata(read_token(args.token_file))
@@ -323,7 +323,7 @@ def run(args: argparse.Namespace) -> int:
                 args.duration,
                 args.timeout_s,
                 metadata=metadata,
-                channels=args.channels or 1,
+                channels=channels,
             )
         )
         if before is not None:
@@ -335,7 +335,7 @@ def run(args: argparse.Namespace) -> int:
     report |= {
         "target": args.target,
         "concurrency": None if args.rate else args.concurrency,
-        "channels": None if args.rate else args.channels or 1,
+        "channels": None if args.rate else channels,
         "duration_s": args.duration,
         "scenes_per_request": args.scenes_per_request,
         "source": "synthetic" if args.synthetic else f"{scenes[0].scene_id.split('#')[0]} ({len(scenes)} scenes)",

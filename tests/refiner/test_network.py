@@ -382,7 +382,6 @@ def test_the_tt_keys_are_the_edge_mlp_or_its_hidden_layers_for_the_folding_atten
     """Edge-keys attention adds tt_phi(sigma) to the keys; edge-bias attention gets tt_phi without its last Linear
     and folds that Linear into its pair projection (`EdgeBiasSelfAttention.pair_terms(..., after=)`)."""
     from model.refiner import topology as topo
-    from model.refiner.network import SRefiner as Net
 
     model = _model("full_static", context=True, tt_attention=tt_attention)
     x = real_inputs
@@ -390,7 +389,7 @@ def test_the_tt_keys_are_the_edge_mlp_or_its_hidden_layers_for_the_folding_atten
     table = topo.lane_table(x["lanes"], x["lane_attr"], x["lane_mask"], 16)
     kin = topo.kinematics(x["modes"], origin, model.cfg.dt)
     with torch.no_grad():
-        tt_edge = Net._topology(model, kin, origin, rot, table, x["agent_mask"], None)[0]
+        tt_edge = model._topology(kin, origin, rot, table, x["agent_mask"], None)[0]
         feat = topo.traj_traj(kin, rot).feat
         full, hidden = model.tt_phi(feat), model.tt_phi.hidden(feat)
     assert not torch.allclose(full, hidden)
