@@ -6,7 +6,8 @@ runs a batch larger than `max_scenes` / `max_agents`; scenes share a batch only 
 the batch's most agents and most lanes adds at most `max_padding` x the real agent slots and lane slots (on
 CPU a padded slot costs as much as a real one: batching scenes of unequal size is slower than running them
 one by one). Order of one batch cycle: wait for a free inference slot -> take the first job -> take every
-queued job that fits, waiting at most `max_delay_s` for more -> drop cancelled jobs and jobs whose deadline
+queued job that fits, waiting at most `max_delay_s` for more while another batch is running (an idle server
+runs a lone request at once: waiting there only adds latency) -> drop cancelled jobs and jobs whose deadline
 cannot be met -> run.
 
 Admission (service.cost.CostModel, fitted on the batches actually run): a request is refused with
@@ -258,7 +259,8 @@ class MicroBatcher:
     async def _collect(self) -> list[_Job]:
         batch = [await self._next_job()]
         size = batch[0].size  # of the batch so far
-        until = time.monotonic() + self._limits.max_delay_s
+        # an idle server runs a lone job at once; while another batch runs, a short wait lets a burst share one batch
+        until = time.monotonic() + (self._limits.max_delay_s if self._running else 0.0)
         while True:
             while self._jobs and self._limits.fits(size + self._jobs[0].size):
                 size = size + self._jobs[0].size

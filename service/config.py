@@ -26,6 +26,8 @@ class ServiceConfig:
         and load balancers see NOT_SERVING first).
     max_queue_wait_ms: a request is shed (RESOURCE_EXHAUSTED) when the work already queued or running is
         estimated to take longer than this (a burst on a server with spare capacity queues up to this).
+    max_queue_delay_ms: while another batch is running, a new batch waits at most this long for more requests
+        to share it; on an idle server a lone request runs at once (waiting there only adds latency).
     max_batch_padding: scenes share a batch only while padding them to the widest adds at most this fraction
         of their real agent slots (0 = only scenes of equal agent count share a batch).
     overload_queue_wait_ms: the same limit under sustained overload (scenes offered in the last 0.5 s need
@@ -57,7 +59,7 @@ class ServiceConfig:
     intra_op_threads: int = 1
     inter_op_threads: int = 1
     inference_workers: int = 2  # fastest measured on the 2-core reference machine (README "Latency")
-    max_batch_scenes: int = 32
+    max_batch_scenes: int = 4  # p99 lower than with 32 at the same throughput (README "Session 19")
     max_batch_agents: int = 256
     max_batch_padding: float = 0.1
     max_queue_delay_ms: float = 2.0

@@ -213,3 +213,16 @@ def test_bounded_concurrent_load_batches_requests(server):
     assert all(r.results[0].status.code == 0 for r in results)
     assert [len(r.results[0].agents) for r in results] == [2 + i % 30 for i in range(160)]
     assert _ran() - before_batches < 160  # micro-batching merged concurrent requests
+
+
+def test_lone_request_on_an_idle_server_does_not_wait_for_company(make_server):
+    # max_queue_delay is for letting a burst share a batch while another batch runs; on an idle server a lone
+    # request runs at once (the rule before session 19 held each one for the full delay: >= 1.5 s here)
+    st = make_server(max_queue_delay_ms=500.0, inference_workers=2)
+    st.stub.Refine(REQ, timeout=10)
+    queued = metric("srefiner_queue_time_seconds_sum", model="refiner")
+    t0 = time.monotonic()
+    for _ in range(3):
+        assert st.stub.Refine(REQ, timeout=10).results[0].status.code == 0
+    assert time.monotonic() - t0 < 1.0
+    assert metric("srefiner_queue_time_seconds_sum", model="refiner") - queued < 0.3
