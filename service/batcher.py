@@ -5,10 +5,17 @@ A request's valid scenes are split into jobs that each fit the batch caps (in re
 runs a batch larger than `max_scenes` / `max_agents`; scenes share a batch only while padding each of them to
 the batch's most agents and most lanes adds at most `max_padding` x the real agent slots and lane slots (on
 CPU a padded slot costs as much as a real one: batching scenes of unequal size is slower than running them
-one by one). Order of one batch cycle: wait for a free inference slot -> take the first job -> take every
-queued job that fits, waiting at most `max_delay_s` for more while another batch is running (an idle server
-runs a lone request at once: waiting there only adds latency) -> drop cancelled jobs and jobs whose deadline
-cannot be met -> run.
+one by one). Order of one batch cycle: wait for a free slot -> take the first job -> take every queued job
+that fits, waiting at most `max_delay_s` for more only while every worker already has a batch (this one could
+not start sooner anyway; an idle server runs a lone request at once) -> drop cancelled jobs and jobs whose
+deadline cannot be met -> hand the batch to the executor -> on the worker, at its start, drop the jobs cancelled
+or expired meanwhile (never run) -> run.
+
+There are `PREFETCH_PER_WORKER` more slots than workers, so the next batch already waits in the executor's
+queue when a worker finishes and starts at once. With one slot per worker, a finished worker waited for the
+event loop to release its slot and form and hand over the next batch: p50 1.9-3.4 ms per batch under load, while
+other requests' callbacks ran first (session 19, README "Latency"). A handed-over batch counts as queued (queue
+limit, queue depth, queue time) until a worker starts it; its cost is measured from that start.
 
 Admission (service.cost.CostModel, fitted on the batches actually run): a request is refused with
 DEADLINE_EXCEEDED only when work is queued or running ahead of it and that work plus its own estimated cost
@@ -51,6 +58,7 @@ REMEASURE_S = 1.0  # a cost model older than this is not trusted to drop work at
 DEMAND_WINDOW_S = 0.5  # arrivals counted over this window to measure demand
 OVERLOAD_DEMAND = 1.5  # demand (x the workers' capacity) that starts sustained overload
 RELEASE_DEMAND = 1.0  # demand below which sustained overload ends
+PREFETCH_PER_WORKER = 1  # batches handed to the executor ahead of the workers, per worker
 SCENE_COST_DECAY = 0.99  # per batch: the average cost of a scene follows the mix of scenes, not the last one
 
 
@@ -105,6 +113,18 @@ class BatchSize:
 
 
 @dataclass
+class _Handed:
+    """A batch handed to the executor: its scenes, estimated seconds, and its start once a worker took it."""
+
+    scenes: int
+    estimate: float
+    started: float | None = None  # time.monotonic(), set on the worker thread
+
+    def left(self, now: float) -> float:
+        return self.estimate if self.started is None else max(0.0, self.estimate - (now - self.started))
+
+
+@dataclass(eq=False)  # compared by identity
 class _Job:
     scenes: Sequence[SceneArrays]
     size: BatchSize
@@ -138,10 +158,10 @@ class MicroBatcher:
         self._limits = limits
         self._jobs: deque[_Job] = deque()
         self._wakeup = asyncio.Event()
-        self._slots = asyncio.Semaphore(limits.workers)
+        self._slots = asyncio.Semaphore(limits.workers * (1 + PREFETCH_PER_WORKER))
         self._queued_scenes = 0
         self._queued_slots = 0
-        self._running: dict[int, tuple[float, float]] = {}  # batch id -> (start, estimated seconds)
+        self._running: dict[int, _Handed] = {}  # batch id -> handed to the executor (running or next)
         self.cost = CostModel()
         self._arrivals: deque[tuple[float, int]] = deque()  # (time.monotonic(), scenes) in the demand window
         self._arrived_scenes = 0
@@ -162,7 +182,7 @@ class MicroBatcher:
     def ahead_s(self) -> float:
         """Estimated time until work queued or running now has finished (spread over the workers)."""
         now = time.monotonic()
-        running = sum(max(0.0, est - (now - start)) for start, est in self._running.values())
+        running = sum(r.left(now) for r in list(self._running.values()))
         # each queued job estimated as its own batch: jobs that do share a batch are cheaper (conservative)
         return (running + self.cost.seconds(self._queued_slots, len(self._jobs))) / self._limits.workers
 
@@ -192,10 +212,11 @@ class MicroBatcher:
     def check_queue(self, extra_scenes: int = 0) -> None:
         """Raise RESOURCE_EXHAUSTED when `extra_scenes` more would overflow the queue, or when the work ahead
         is estimated to take longer than the wait limit (cheap: called before decoding)."""
-        if self._queued_scenes + extra_scenes > self._limits.max_queue:
+        queued = self._queued_scenes + sum(r.scenes for r in list(self._running.values()) if r.started is None)
+        if queued + extra_scenes > self._limits.max_queue:
             raise ServiceError(
                 grpc.StatusCode.RESOURCE_EXHAUSTED,
-                f"queue full ({self._queued_scenes} scenes queued, limit {self._limits.max_queue}); retry with backoff",
+                f"queue full ({queued} scenes queued, limit {self._limits.max_queue}); retry with backoff",
                 "queue_full",
             )
         wait, lim = self.ahead_s(), self._limits
@@ -246,8 +267,7 @@ class MicroBatcher:
     def _pop(self) -> _Job:
         job = self._jobs.popleft()
         self._queued_scenes -= len(job.scenes)
-        self._queued_slots -= job.size.slots
-        m.QUEUE_DEPTH.dec(len(job.scenes))
+        self._queued_slots -= job.size.slots  # the queue depth gauge follows when a worker starts it
         return job
 
     async def _next_job(self) -> _Job:
@@ -259,8 +279,9 @@ class MicroBatcher:
     async def _collect(self) -> list[_Job]:
         batch = [await self._next_job()]
         size = batch[0].size  # of the batch so far
-        # an idle server runs a lone job at once; while another batch runs, a short wait lets a burst share one batch
-        until = time.monotonic() + (self._limits.max_delay_s if self._running else 0.0)
+        # wait for company only while every worker already has a batch: this one could not start sooner anyway
+        every_worker_busy = len(self._running) >= self._limits.workers
+        until = time.monotonic() + (self._limits.max_delay_s if every_worker_busy else 0.0)
         while True:
             while self._jobs and self._limits.fits(size + self._jobs[0].size):
                 size = size + self._jobs[0].size
@@ -279,6 +300,7 @@ class MicroBatcher:
         fresh = now - self._measured_at < REMEASURE_S
         for job in batch:
             if job.future.done():  # cancelled RPC (counted by the servicer)
+                m.QUEUE_DEPTH.dec(len(job.scenes))
                 continue
             left = math.inf if job.deadline is None else job.deadline - now
             need = self.cost.seconds(job.size.slots) if fresh else 0.0
@@ -288,9 +310,9 @@ class MicroBatcher:
                     if left <= 0
                     else (f"{left * 1e3:.1f} ms left < estimated {need * 1e3:.1f} ms")
                 )  # counted by the servicer, once per request like every rejection
-                job.future.set_exception(ServiceError(grpc.StatusCode.DEADLINE_EXCEEDED, f"{why}; not run", "deadline"))
+                m.QUEUE_DEPTH.dec(len(job.scenes))
+                job.future.set_exception(_not_run(why))
             else:
-                m.QUEUE_TIME.labels(self.name).observe(now - job.enqueued)
                 keep.append(job)
         return keep
 
@@ -303,32 +325,56 @@ class MicroBatcher:
                 continue
             slots = sum((j.size for j in batch), BatchSize()).slots
             key = id(batch)
-            self._running[key] = (time.monotonic(), self.cost.seconds(slots))
-            task = asyncio.get_running_loop().create_task(self._execute(batch, slots, key))
+            self._running[key] = _Handed(sum(len(j.scenes) for j in batch), self.cost.seconds(slots))
+            task = asyncio.get_running_loop().create_task(self._execute(batch, key))
             self._tasks.add(task)
             task.add_done_callback(self._tasks.discard)
 
-    async def _execute(self, batch: list[_Job], slots: int, key: int) -> None:
-        scenes = [s for j in batch for s in j.scenes]
-        t0 = time.monotonic()
+    def _run_on_worker(self, batch: list[_Job], handed: _Handed) -> tuple[list[_Job], list[Any], float]:
+        """On an executor thread: drop the jobs cancelled or expired since the hand-over, run the rest.
+        Returns (the jobs run, their outputs in order, the seconds the run took)."""
+        handed.started = now = time.monotonic()
+        m.QUEUE_DEPTH.dec(handed.scenes)
+        live = [j for j in batch if not j.future.done() and (j.deadline is None or j.deadline > now)]
+        if not live:
+            return live, [], 0.0
+        for job in live:
+            m.QUEUE_TIME.labels(self.name).observe(now - job.enqueued)
+        outputs = self._run([s for j in live for s in j.scenes])
+        return live, outputs, time.monotonic() - now
+
+    async def _execute(self, batch: list[_Job], key: int) -> None:
         try:
-            outputs = await asyncio.get_running_loop().run_in_executor(self._executor, self._run, scenes)
+            live, outputs, took = await asyncio.get_running_loop().run_in_executor(
+                self._executor, self._run_on_worker, batch, self._running[key]
+            )
         except Exception as e:  # noqa: BLE001 - any model failure becomes INTERNAL for the batch
             err = ServiceError(grpc.StatusCode.INTERNAL, f"{self.name} inference failed: {e}")
             for job in batch:
                 if not job.future.done():
                     job.future.set_exception(err)
         else:
-            self._measured_at = time.monotonic()
-            self.cost.observe(slots, self._measured_at - t0)
-            per_scene = (self._measured_at - t0) / len(scenes)
-            keep = SCENE_COST_DECAY if self._scene_s else 0.0
-            self._scene_s = keep * self._scene_s + (1.0 - keep) * per_scene
+            ran = {id(j) for j in live}
+            for job in batch:  # expired while handed over (counted by the servicer)
+                if id(job) not in ran and not job.future.done():
+                    job.future.set_exception(_not_run("deadline expired while queued"))
+            if live:
+                self._measured(sum((j.size for j in live), BatchSize()).slots, sum(len(j.scenes) for j in live), took)
             i = 0
-            for job in batch:
+            for job in live:
                 if not job.future.done():
                     job.future.set_result(outputs[i : i + len(job.scenes)])
                 i += len(job.scenes)
         finally:
             del self._running[key]
             self._slots.release()
+
+    def _measured(self, slots: int, scenes: int, seconds: float) -> None:
+        self._measured_at = time.monotonic()
+        self.cost.observe(slots, seconds)
+        keep = SCENE_COST_DECAY if self._scene_s else 0.0
+        self._scene_s = keep * self._scene_s + (1.0 - keep) * seconds / scenes
+
+
+def _not_run(why: str) -> ServiceError:
+    return ServiceError(grpc.StatusCode.DEADLINE_EXCEEDED, f"{why}; not run", "deadline")

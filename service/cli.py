@@ -27,7 +27,7 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
         type=float,
         help="scenes share a batch while padding adds at most this fraction of agent slots (default 0.1)",
     )
-    p.add_argument("--max-queue-delay-ms", type=float, help="max wait for a batch to fill while another batch runs; an idle server runs at once (default 2)")
+    p.add_argument("--max-queue-delay-ms", type=float, help="max wait for a batch to fill while every worker has one; an idle server runs at once (default 2)")
     p.add_argument("--max-queue", type=int, help="max queued scenes; beyond: RESOURCE_EXHAUSTED (default 256)")
     p.add_argument("--max-queue-wait-ms", type=float, help="shed when the work ahead is estimated longer (default 800)")
     p.add_argument(

@@ -26,8 +26,8 @@ class ServiceConfig:
         and load balancers see NOT_SERVING first).
     max_queue_wait_ms: a request is shed (RESOURCE_EXHAUSTED) when the work already queued or running is
         estimated to take longer than this (a burst on a server with spare capacity queues up to this).
-    max_queue_delay_ms: while another batch is running, a new batch waits at most this long for more requests
-        to share it; on an idle server a lone request runs at once (waiting there only adds latency).
+    max_queue_delay_ms: while every worker already has a batch, a new batch waits at most this long for more
+        requests to share it (it could not start sooner); on an idle server a lone request runs at once.
     max_batch_padding: scenes share a batch only while padding them to the widest adds at most this fraction
         of their real agent slots (0 = only scenes of equal agent count share a batch).
     overload_queue_wait_ms: the same limit under sustained overload (scenes offered in the last 0.5 s need

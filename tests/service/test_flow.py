@@ -216,7 +216,7 @@ def test_bounded_concurrent_load_batches_requests(server):
 
 
 def test_lone_request_on_an_idle_server_does_not_wait_for_company(make_server):
-    # max_queue_delay is for letting a burst share a batch while another batch runs; on an idle server a lone
+    # max_queue_delay lets a burst share a batch while every worker has one; on an idle server a lone
     # request runs at once (the rule before session 19 held each one for the full delay: >= 1.5 s here)
     st = make_server(max_queue_delay_ms=500.0, inference_workers=2)
     st.stub.Refine(REQ, timeout=10)
@@ -226,3 +226,27 @@ def test_lone_request_on_an_idle_server_does_not_wait_for_company(make_server):
         assert st.stub.Refine(REQ, timeout=10).results[0].status.code == 0
     assert time.monotonic() - t0 < 1.0
     assert metric("srefiner_queue_time_seconds_sum", model="refiner") - queued < 0.3
+
+
+def test_a_finished_worker_starts_the_next_batch_without_the_event_loop(make_server):
+    # the next batch is handed to the executor while the worker is busy, so it runs even while the event loop is
+    # blocked (with one slot per worker it waited for the loop to form and hand it over: 2-3 ms per batch at load)
+    srv = make_server()  # one inference worker
+    gate = srv.hold("refiner")
+    first = srv.stub.Refine.future(REQ, timeout=10)
+    assert gate.entered.wait(5)
+    second = srv.stub.Refine.future(pb.RefineRequest(scenes=[synthetic_scene("n", agents=5)]), timeout=10)
+    _wait(lambda: metric("srefiner_queue_depth") == 1)
+    time.sleep(0.2)  # the loop hands the second batch over
+    blocked = threading.Event()
+
+    def block_loop() -> None:
+        blocked.set()
+        time.sleep(1.5)
+
+    before = _ran()
+    srv.loop.call_soon_threadsafe(block_loop)
+    assert blocked.wait(5)
+    gate.open()
+    _wait(lambda: _ran() >= before + 2, timeout=1.0)  # both batches ran while the loop was still blocked
+    assert first.result().results[0].status.code == 0 and second.result().results[0].status.code == 0
