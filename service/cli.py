@@ -20,14 +20,22 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--intra-op-threads", type=int, help="onnxruntime intra-op threads (default 1)")
     p.add_argument("--inter-op-threads", type=int, help="onnxruntime inter-op threads (default 1)")
     p.add_argument("--inference-workers", type=int, help="batches run at once (default 2, one per core here)")
-    p.add_argument("--max-batch-scenes", type=int, help="scene cap per batch; a larger request is split over the workers (default 4)")
+    p.add_argument(
+        "--max-batch-scenes",
+        type=int,
+        help="scene cap per batch; a larger request is split over the workers (default 4)",
+    )
     p.add_argument("--max-batch-agents", type=int, help="agent cap per batch; larger requests are split (default 256)")
     p.add_argument(
         "--max-batch-padding",
         type=float,
         help="scenes share a batch while padding adds at most this fraction of agent slots (default 0.1)",
     )
-    p.add_argument("--max-queue-delay-ms", type=float, help="max wait for a batch to fill while every worker has one; an idle server runs at once (default 2)")
+    p.add_argument(
+        "--max-queue-delay-ms",
+        type=float,
+        help="max wait for a batch to fill while every worker has one; idle: none (default 2)",
+    )
     p.add_argument("--max-queue", type=int, help="max queued scenes; beyond: RESOURCE_EXHAUSTED (default 256)")
     p.add_argument("--max-queue-wait-ms", type=float, help="shed when the work ahead is estimated longer (default 800)")
     p.add_argument(
