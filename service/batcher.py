@@ -11,11 +11,14 @@ not start sooner anyway; an idle server runs a lone request at once) -> drop can
 deadline cannot be met -> hand the batch to the executor -> on the worker, at its start, drop the jobs cancelled
 or expired meanwhile (never run) -> run.
 
-There are `PREFETCH_PER_WORKER` more slots than workers, so the next batch already waits in the executor's
-queue when a worker finishes and starts at once. With one slot per worker, a finished worker waited for the
-event loop to release its slot and form and hand over the next batch: p50 1.9-3.4 ms per batch under load, while
-other requests' callbacks ran first (session 19, README "Latency"). A handed-over batch counts as queued (queue
-limit, queue depth, queue time) until a worker starts it; its cost is measured from that start.
+The batchers of both models share one `WorkerPool`: its executor, `workers x (1 + PREFETCH_PER_WORKER)` slots
+and the registry of handed-over batches (what "every worker already has a batch" and the work ahead count), so
+the next batch already waits in the executor's queue when a worker finishes, and starts at once. With one slot
+per worker, a finished worker waited for the event loop to release its slot and form and hand over the next
+batch: p50 1.9-3.4 ms per batch under load, while other requests' callbacks ran first (session 19, README
+"Latency"). A handed-over batch counts as queued (queue limit, queue depth, queue time) until a worker starts
+it; its cost is measured from that start. A job that will miss its deadline only because of the wait for a
+worker is still run (the worker drops only jobs whose deadline has passed).
 
 Admission (service.cost.CostModel, fitted on the batches actually run): a request is refused with
 DEADLINE_EXCEEDED only when work is queued or running ahead of it and that work plus its own estimated cost
@@ -118,10 +121,28 @@ class _Handed:
 
     scenes: int
     estimate: float
-    started: float | None = None  # time.monotonic(), set on the worker thread
+    started: float | None = None  # time.monotonic(), written once on the worker thread, read on the loop
 
     def left(self, now: float) -> float:
-        return self.estimate if self.started is None else max(0.0, self.estimate - (now - self.started))
+        started = self.started
+        return self.estimate if started is None else max(0.0, self.estimate - (now - started))
+
+
+class WorkerPool:
+    """The inference threads the batchers of every model share, and what they have been handed (loop thread only,
+    except `_Handed.started`)."""
+
+    def __init__(self, executor: Executor, workers: int) -> None:
+        self.executor, self.workers = executor, workers
+        self.slots = asyncio.Semaphore(workers * (1 + PREFETCH_PER_WORKER))
+        self.handed: dict[int, _Handed] = {}  # batch id -> handed to the executor (running or next)
+
+    def every_worker_busy(self) -> bool:
+        return len(self.handed) >= self.workers
+
+    def left_s(self, now: float) -> float:
+        """Estimated seconds of work handed over and not finished, all models together (not spread)."""
+        return sum(h.left(now) for h in self.handed.values())
 
 
 @dataclass(eq=False)  # compared by identity
@@ -151,17 +172,16 @@ def split_jobs(scenes: Sequence[SceneArrays], limits: BatchLimits) -> list[list[
 class MicroBatcher:
     """Batches jobs for one model pipeline (`name` is the metrics `model` label)."""
 
-    def __init__(self, name: str, run: RunFn, executor: Executor, limits: BatchLimits) -> None:
+    def __init__(self, name: str, run: RunFn, pool: WorkerPool, limits: BatchLimits) -> None:
         self.name = name
         self._run = run
-        self._executor = executor
+        self._pool = pool
         self._limits = limits
         self._jobs: deque[_Job] = deque()
         self._wakeup = asyncio.Event()
-        self._slots = asyncio.Semaphore(limits.workers * (1 + PREFETCH_PER_WORKER))
         self._queued_scenes = 0
         self._queued_slots = 0
-        self._running: dict[int, _Handed] = {}  # batch id -> handed to the executor (running or next)
+        self._mine: set[int] = set()  # ids of this batcher's batches in the pool's registry
         self.cost = CostModel()
         self._arrivals: deque[tuple[float, int]] = deque()  # (time.monotonic(), scenes) in the demand window
         self._arrived_scenes = 0
@@ -179,10 +199,14 @@ class MicroBatcher:
             self._task.cancel()
             await asyncio.gather(self._task, return_exceptions=True)
 
+    def handed(self) -> int:
+        """This model's batches handed to the executor and not finished (running or next)."""
+        return len(self._mine)
+
     def ahead_s(self) -> float:
         """Estimated time until work queued or running now has finished (spread over the workers)."""
         now = time.monotonic()
-        running = sum(r.left(now) for r in list(self._running.values()))
+        running = self._pool.left_s(now)  # every model's batches: they share the workers
         # each queued job estimated as its own batch: jobs that do share a batch are cheaper (conservative)
         return (running + self.cost.seconds(self._queued_slots, len(self._jobs))) / self._limits.workers
 
@@ -212,7 +236,8 @@ class MicroBatcher:
     def check_queue(self, extra_scenes: int = 0) -> None:
         """Raise RESOURCE_EXHAUSTED when `extra_scenes` more would overflow the queue, or when the work ahead
         is estimated to take longer than the wait limit (cheap: called before decoding)."""
-        queued = self._queued_scenes + sum(r.scenes for r in list(self._running.values()) if r.started is None)
+        handed = self._pool.handed
+        queued = self._queued_scenes + sum(handed[k].scenes for k in self._mine if handed[k].started is None)
         if queued + extra_scenes > self._limits.max_queue:
             raise ServiceError(
                 grpc.StatusCode.RESOURCE_EXHAUSTED,
@@ -237,7 +262,7 @@ class MicroBatcher:
         lim = self._limits
         chunks = split_jobs(scenes, lim)
         sizes = [BatchSize.of(c) for c in chunks]
-        busy = bool(self._jobs or self._running)
+        busy = bool(self._jobs or self._pool.handed)
         if timeout_s is not None and busy:
             need = self.ahead_s() + self.cost.seconds(sum(z.slots for z in sizes), len(chunks))
             if timeout_s < need:
@@ -267,21 +292,33 @@ class MicroBatcher:
     def _pop(self) -> _Job:
         job = self._jobs.popleft()
         self._queued_scenes -= len(job.scenes)
-        self._queued_slots -= job.size.slots  # the queue depth gauge follows when a worker starts it
+        self._queued_slots -= (
+            job.size.slots
+        )  # the queue depth gauge follows when a worker starts it (or _admit drops it)
         return job
 
-    async def _next_job(self) -> _Job:
+    async def _queued(self) -> None:
         while not self._jobs:
             self._wakeup.clear()
             await self._wakeup.wait()
+
+    async def _next_job(self) -> _Job:
+        await self._queued()
         return self._pop()
 
     async def _collect(self) -> list[_Job]:
         batch = [await self._next_job()]
-        size = batch[0].size  # of the batch so far
+        try:
+            return await self._fill(batch)
+        except asyncio.CancelledError:  # closed while forming a batch: its jobs leave the queue depth
+            m.QUEUE_DEPTH.dec(sum(len(j.scenes) for j in batch))
+            raise
+
+    async def _fill(self, batch: list[_Job]) -> list[_Job]:
+        """Add queued jobs that fit to `batch` (in place), waiting for more only while every worker has one."""
+        size = sum((j.size for j in batch), BatchSize())
         # wait for company only while every worker already has a batch: this one could not start sooner anyway
-        every_worker_busy = len(self._running) >= self._limits.workers
-        until = time.monotonic() + (self._limits.max_delay_s if every_worker_busy else 0.0)
+        until = time.monotonic() + (self._limits.max_delay_s if self._pool.every_worker_busy() else 0.0)
         while True:
             while self._jobs and self._limits.fits(size + self._jobs[0].size):
                 size = size + self._jobs[0].size
@@ -318,46 +355,55 @@ class MicroBatcher:
 
     async def _loop(self) -> None:
         while True:
-            await self._slots.acquire()
+            await self._queued()  # before taking a slot: the models share them, an idle one must not hold one
+            await self._pool.slots.acquire()
             batch = self._admit(await self._collect())
             if not batch:
-                self._slots.release()
+                self._pool.slots.release()
                 continue
             slots = sum((j.size for j in batch), BatchSize()).slots
             key = id(batch)
-            self._running[key] = _Handed(sum(len(j.scenes) for j in batch), self.cost.seconds(slots))
+            self._pool.handed[key] = _Handed(sum(len(j.scenes) for j in batch), self.cost.seconds(slots))
+            self._mine.add(key)
             task = asyncio.get_running_loop().create_task(self._execute(batch, key))
             self._tasks.add(task)
             task.add_done_callback(self._tasks.discard)
 
-    def _run_on_worker(self, batch: list[_Job], handed: _Handed) -> tuple[list[_Job], list[Any], float]:
-        """On an executor thread: drop the jobs cancelled or expired since the hand-over, run the rest.
-        Returns (the jobs run, their outputs in order, the seconds the run took)."""
+    def _run_on_worker(
+        self, batch: list[_Job], handed: _Handed
+    ) -> tuple[list[_Job], list[Any], float, Exception | None]:
+        """On an executor thread: drop the jobs cancelled or expired since the hand-over, run the rest. Returns
+        (the jobs run, their outputs in order, the seconds the run took, the model's exception or None). Reading
+        an asyncio future's done() here is a read of its state; the loop re-checks before setting any result."""
         handed.started = now = time.monotonic()
         m.QUEUE_DEPTH.dec(handed.scenes)
         live = [j for j in batch if not j.future.done() and (j.deadline is None or j.deadline > now)]
         if not live:
-            return live, [], 0.0
+            return live, [], 0.0, None
         for job in live:
             m.QUEUE_TIME.labels(self.name).observe(now - job.enqueued)
-        outputs = self._run([s for j in live for s in j.scenes])
-        return live, outputs, time.monotonic() - now
+        try:
+            outputs = self._run([s for j in live for s in j.scenes])
+        except Exception as e:  # noqa: BLE001 - any model failure becomes INTERNAL for the jobs it ran
+            return live, [], time.monotonic() - now, e
+        return live, outputs, time.monotonic() - now, None
 
     async def _execute(self, batch: list[_Job], key: int) -> None:
+        handed = self._pool.handed[key]
         try:
-            live, outputs, took = await asyncio.get_running_loop().run_in_executor(
-                self._executor, self._run_on_worker, batch, self._running[key]
+            live, outputs, took, error = await asyncio.get_running_loop().run_in_executor(
+                self._pool.executor, self._run_on_worker, batch, handed
             )
-        except Exception as e:  # noqa: BLE001 - any model failure becomes INTERNAL for the batch
-            err = ServiceError(grpc.StatusCode.INTERNAL, f"{self.name} inference failed: {e}")
-            for job in batch:
-                if not job.future.done():
-                    job.future.set_exception(err)
-        else:
             ran = {id(j) for j in live}
             for job in batch:  # expired while handed over (counted by the servicer)
                 if id(job) not in ran and not job.future.done():
                     job.future.set_exception(_not_run("deadline expired while queued"))
+            if error is not None:
+                err = ServiceError(grpc.StatusCode.INTERNAL, f"{self.name} inference failed: {error}")
+                for job in live:
+                    if not job.future.done():
+                        job.future.set_exception(err)
+                return
             if live:
                 self._measured(sum((j.size for j in live), BatchSize()).slots, sum(len(j.scenes) for j in live), took)
             i = 0
@@ -366,8 +412,11 @@ class MicroBatcher:
                     job.future.set_result(outputs[i : i + len(job.scenes)])
                 i += len(job.scenes)
         finally:
-            del self._running[key]
-            self._slots.release()
+            del self._pool.handed[key]
+            self._mine.discard(key)
+            if handed.started is None:  # never started (the executor shut down first): no longer queued
+                m.QUEUE_DEPTH.dec(handed.scenes)
+            self._pool.slots.release()
 
     def _measured(self, slots: int, scenes: int, seconds: float) -> None:
         self._measured_at = time.monotonic()

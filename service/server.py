@@ -27,7 +27,7 @@ from grpc_reflection.v1alpha import reflection
 from service import metrics as m
 from service._proto import refiner_pb2 as pb
 from service.auth import TokenCheck, TokenInterceptor, read_tokens
-from service.batcher import BatchLimits, MicroBatcher
+from service.batcher import BatchLimits, MicroBatcher, WorkerPool
 from service.config import ServiceConfig
 from service.engine import Engine
 from service.lane_cache import LaneCache
@@ -146,8 +146,9 @@ class RefinerServer:
         )
         st = self.state
         st.engine = engine
-        st.refine = MicroBatcher("refiner", functools.partial(refine_batch, engine), self.executor, limits)
-        st.predict = MicroBatcher("baseline", functools.partial(predict_batch, engine), self.executor, limits)
+        pool = WorkerPool(self.executor, cfg.inference_workers)  # both models share the workers
+        st.refine = MicroBatcher("refiner", functools.partial(refine_batch, engine), pool, limits)
+        st.predict = MicroBatcher("baseline", functools.partial(predict_batch, engine), pool, limits)
         st.refine.start()
         st.predict.start()
         st.accepting = True

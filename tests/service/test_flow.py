@@ -97,9 +97,11 @@ def test_cancelled_call_is_dropped(make_server):
     second = srv.stub.Refine.future(REQ, timeout=10)
     _wait(lambda: metric("srefiner_queue_depth") == 1)
     assert second.cancel()
+    # the server has seen the cancellation before the worker is free (the next batch may already wait on the
+    # executor, where a job cancelled by then is dropped at its start)
+    _wait(lambda: metric("srefiner_rejections_total", reason="cancelled") == before_c + 1)
     gate.open()
     first.result()
-    _wait(lambda: metric("srefiner_rejections_total", reason="cancelled") == before_c + 1)
     _wait(_idle)
     assert _ran() == before_ran + 1
     assert metric("srefiner_requests_total", method="Refine", code="CANCELLED") >= 1
@@ -236,8 +238,8 @@ def test_a_finished_worker_starts_the_next_batch_without_the_event_loop(make_ser
     first = srv.stub.Refine.future(REQ, timeout=10)
     assert gate.entered.wait(5)
     second = srv.stub.Refine.future(pb.RefineRequest(scenes=[synthetic_scene("n", agents=5)]), timeout=10)
-    _wait(lambda: metric("srefiner_queue_depth") == 1)
-    time.sleep(0.2)  # the loop hands the second batch over
+    _wait(lambda: srv.server.state.refine.handed() == 2)  # the second batch waits in the executor's queue
+    assert metric("srefiner_queue_depth") == 1  # and counts as queued until a worker starts it
     blocked = threading.Event()
 
     def block_loop() -> None:
@@ -248,5 +250,21 @@ def test_a_finished_worker_starts_the_next_batch_without_the_event_loop(make_ser
     srv.loop.call_soon_threadsafe(block_loop)
     assert blocked.wait(5)
     gate.open()
-    _wait(lambda: _ran() >= before + 2, timeout=1.0)  # both batches ran while the loop was still blocked
+    _wait(lambda: _ran() >= before + 2, timeout=1.2)  # both batches ran while the loop was still blocked
     assert first.result().results[0].status.code == 0 and second.result().results[0].status.code == 0
+
+
+def test_while_every_worker_is_busy_a_batch_waits_for_company(make_server):
+    srv = make_server(max_queue_delay_ms=400.0)  # one inference worker
+    gate = srv.hold("refiner")
+    first = srv.stub.Refine.future(REQ, timeout=10)
+    assert gate.entered.wait(5)
+    before = _ran()
+    second = srv.stub.Refine.future(REQ, timeout=10)
+    time.sleep(0.1)  # well inside the 400 ms the second waits for company
+    third = srv.stub.Refine.future(REQ, timeout=10)
+    _wait(lambda: srv.server.state.refine.handed() == 2)
+    gate.open()
+    assert all(f.result().results[0].status.code == 0 for f in (first, second, third))
+    _wait(_idle)
+    assert _ran() == before + 2  # the first batch, then the second and third together
