@@ -5,11 +5,11 @@ A request's valid scenes are split into jobs that each fit the batch caps (in re
 runs a batch larger than `max_scenes` / `max_agents`; scenes share a batch only while padding each of them to
 the batch's most agents and most lanes adds at most `max_padding` x the real agent slots and lane slots (on
 CPU a padded slot costs as much as a real one: batching scenes of unequal size is slower than running them
-one by one). Order of one batch cycle: wait for a free slot -> take the first job -> take every queued job
-that fits, waiting at most `max_delay_s` for more only while every worker already has a batch (this one could
-not start sooner anyway; an idle server runs a lone request at once) -> drop cancelled jobs and jobs whose
-deadline cannot be met -> hand the batch to the executor -> on the worker, at its start, drop the jobs cancelled
-or expired meanwhile (never run) -> run.
+one by one). Order of one batch cycle: wait for a queued job -> wait for a free slot -> take the first job ->
+take every queued job that fits, waiting at most `max_delay_s` for more only if every worker already had a batch
+when it started forming (it could not start sooner anyway; an idle server runs a lone request at once) -> drop
+cancelled jobs and jobs whose deadline cannot be met -> hand the batch to the executor -> on the worker, at its
+start, drop the jobs cancelled or expired meanwhile (never run) -> run.
 
 The batchers of both models share one `WorkerPool`: its executor, `workers x (1 + PREFETCH_PER_WORKER)` slots
 and the registry of handed-over batches (what "every worker already has a batch" and the work ahead count), so
@@ -357,7 +357,11 @@ class MicroBatcher:
         while True:
             await self._queued()  # before taking a slot: the models share them, an idle one must not hold one
             await self._pool.slots.acquire()
-            batch = self._admit(await self._collect())
+            try:
+                batch = self._admit(await self._collect())
+            except BaseException:  # closed while forming a batch: the slot goes back to the pool
+                self._pool.slots.release()
+                raise
             if not batch:
                 self._pool.slots.release()
                 continue
@@ -391,9 +395,12 @@ class MicroBatcher:
     async def _execute(self, batch: list[_Job], key: int) -> None:
         handed = self._pool.handed[key]
         try:
-            live, outputs, took, error = await asyncio.get_running_loop().run_in_executor(
-                self._pool.executor, self._run_on_worker, batch, handed
-            )
+            try:
+                live, outputs, took, error = await asyncio.get_running_loop().run_in_executor(
+                    self._pool.executor, self._run_on_worker, batch, handed
+                )
+            except Exception as e:  # noqa: BLE001 - the executor refused or failed it (e.g. shut down): INTERNAL
+                live, outputs, took, error = batch, [], 0.0, e
             ran = {id(j) for j in live}
             for job in batch:  # expired while handed over (counted by the servicer)
                 if id(job) not in ran and not job.future.done():

@@ -49,7 +49,7 @@ async def _ready(chs: list[grpc.aio.Channel], target: str) -> None:
     (one line from `srefiner`)."""
     try:
         await asyncio.wait_for(asyncio.gather(*(ch.channel_ready() for ch in chs)), READY_TIMEOUT_S)
-    except asyncio.TimeoutError:
+    except TimeoutError:
         raise ServerUnavailable(f"no server ready at {target} within {READY_TIMEOUT_S:g} s (see --target)") from None
 
 
