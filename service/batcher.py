@@ -292,10 +292,8 @@ class MicroBatcher:
     def _pop(self) -> _Job:
         job = self._jobs.popleft()
         self._queued_scenes -= len(job.scenes)
-        self._queued_slots -= (
-            job.size.slots
-        )  # the queue depth gauge follows when a worker starts it (or _admit drops it)
-        return job
+        self._queued_slots -= job.size.slots
+        return job  # still in the queue depth gauge until a worker starts its batch (or _admit drops it)
 
     async def _queued(self) -> None:
         while not self._jobs:
