@@ -115,10 +115,11 @@ class BatchSize:
         )
 
 
-@dataclass
+@dataclass(eq=False)  # kept in a set, by identity
 class _Handed:
-    """A batch handed to the executor: its scenes, estimated seconds, and its start once a worker took it."""
+    """A batch handed to the executor: whose, its scenes, estimated seconds, and its start once a worker took it."""
 
+    owner: str  # the MicroBatcher's name
     scenes: int
     estimate: float
     started: float | None = None  # time.monotonic(), written once on the worker thread, read on the loop
@@ -135,17 +136,20 @@ class WorkerPool:
     def __init__(self, executor: Executor, workers: int) -> None:
         self.executor, self.workers = executor, workers
         self.slots = asyncio.Semaphore(workers * (1 + PREFETCH_PER_WORKER))
-        self.handed: dict[int, _Handed] = {}  # batch id -> handed to the executor (running or next)
+        self.handed: set[_Handed] = set()  # handed to the executor and not finished (running or next)
 
     def every_worker_busy(self) -> bool:
         return len(self.handed) >= self.workers
 
     def left_s(self, now: float) -> float:
         """Estimated seconds of work handed over and not finished, all models together (not spread)."""
-        return sum(h.left(now) for h in self.handed.values())
+        return sum(h.left(now) for h in self.handed)
+
+    def of(self, owner: str) -> list[_Handed]:
+        return [h for h in self.handed if h.owner == owner]
 
 
-@dataclass(eq=False)  # compared by identity
+@dataclass(eq=False)  # compared and hashed by identity
 class _Job:
     scenes: Sequence[SceneArrays]
     size: BatchSize
@@ -181,7 +185,6 @@ class MicroBatcher:
         self._wakeup = asyncio.Event()
         self._queued_scenes = 0
         self._queued_slots = 0
-        self._mine: set[int] = set()  # ids of this batcher's batches in the pool's registry
         self.cost = CostModel()
         self._arrivals: deque[tuple[float, int]] = deque()  # (time.monotonic(), scenes) in the demand window
         self._arrived_scenes = 0
@@ -201,7 +204,7 @@ class MicroBatcher:
 
     def handed(self) -> int:
         """This model's batches handed to the executor and not finished (running or next)."""
-        return len(self._mine)
+        return len(self._pool.of(self.name))
 
     def ahead_s(self) -> float:
         """Estimated time until work queued or running now has finished (spread over the workers)."""
@@ -236,8 +239,7 @@ class MicroBatcher:
     def check_queue(self, extra_scenes: int = 0) -> None:
         """Raise RESOURCE_EXHAUSTED when `extra_scenes` more would overflow the queue, or when the work ahead
         is estimated to take longer than the wait limit (cheap: called before decoding)."""
-        handed = self._pool.handed
-        queued = self._queued_scenes + sum(handed[k].scenes for k in self._mine if handed[k].started is None)
+        queued = self._queued_scenes + sum(h.scenes for h in self._pool.of(self.name) if h.started is None)
         if queued + extra_scenes > self._limits.max_queue:
             raise ServiceError(
                 grpc.StatusCode.RESOURCE_EXHAUSTED,
@@ -364,10 +366,9 @@ class MicroBatcher:
                 self._pool.slots.release()
                 continue
             slots = sum((j.size for j in batch), BatchSize()).slots
-            key = id(batch)
-            self._pool.handed[key] = _Handed(sum(len(j.scenes) for j in batch), self.cost.seconds(slots))
-            self._mine.add(key)
-            task = asyncio.get_running_loop().create_task(self._execute(batch, key))
+            handed = _Handed(self.name, sum(len(j.scenes) for j in batch), self.cost.seconds(slots))
+            self._pool.handed.add(handed)
+            task = asyncio.get_running_loop().create_task(self._execute(batch, handed))
             self._tasks.add(task)
             task.add_done_callback(self._tasks.discard)
 
@@ -390,8 +391,7 @@ class MicroBatcher:
             return live, [], time.monotonic() - now, e
         return live, outputs, time.monotonic() - now, None
 
-    async def _execute(self, batch: list[_Job], key: int) -> None:
-        handed = self._pool.handed[key]
+    async def _execute(self, batch: list[_Job], handed: _Handed) -> None:
         try:
             try:
                 live, outputs, took, error = await asyncio.get_running_loop().run_in_executor(
@@ -399,29 +399,35 @@ class MicroBatcher:
                 )
             except Exception as e:  # noqa: BLE001 - the executor refused or failed it (e.g. shut down): INTERNAL
                 live, outputs, took, error = batch, [], 0.0, e
-            ran = {id(j) for j in live}
-            for job in batch:  # expired while handed over (counted by the servicer)
-                if id(job) not in ran and not job.future.done():
-                    job.future.set_exception(_not_run("deadline expired while queued"))
-            if error is not None:
-                err = ServiceError(grpc.StatusCode.INTERNAL, f"{self.name} inference failed: {error}")
-                for job in live:
-                    if not job.future.done():
-                        job.future.set_exception(err)
-                return
-            if live:
-                self._measured(sum((j.size for j in live), BatchSize()).slots, sum(len(j.scenes) for j in live), took)
-            i = 0
-            for job in live:
-                if not job.future.done():
-                    job.future.set_result(outputs[i : i + len(job.scenes)])
-                i += len(job.scenes)
+            self._deliver(batch, live, outputs, took, error)
         finally:
-            del self._pool.handed[key]
-            self._mine.discard(key)
+            self._pool.handed.discard(handed)
             if handed.started is None:  # never started (the executor shut down first): no longer queued
                 m.QUEUE_DEPTH.dec(handed.scenes)
             self._pool.slots.release()
+
+    def _deliver(
+        self, batch: list[_Job], live: list[_Job], outputs: list[Any], took: float, error: Exception | None
+    ) -> None:
+        """Answer every job of `batch` not answered yet: the ones the worker dropped DEADLINE_EXCEEDED, the ones
+        it ran their outputs, or INTERNAL if the model failed."""
+        ran = set(live)  # jobs are hashed by identity
+        for job in batch:  # expired while handed over (counted by the servicer)
+            if job not in ran and not job.future.done():
+                job.future.set_exception(_not_run("deadline expired while queued"))
+        if error is not None:
+            err = ServiceError(grpc.StatusCode.INTERNAL, f"{self.name} inference failed: {error}")
+            for job in live:
+                if not job.future.done():
+                    job.future.set_exception(err)
+            return
+        if live:
+            self._measured(sum((j.size for j in live), BatchSize()).slots, sum(len(j.scenes) for j in live), took)
+        i = 0
+        for job in live:
+            if not job.future.done():
+                job.future.set_result(outputs[i : i + len(job.scenes)])
+            i += len(job.scenes)
 
     def _measured(self, slots: int, scenes: int, seconds: float) -> None:
         self._measured_at = time.monotonic()
