@@ -29,19 +29,21 @@ never lock clients out for longer than that.
 
 Shedding (RESOURCE_EXHAUSTED, before decoding): when the queue is full, or when the work ahead is estimated
 longer than `max_wait_s` (reason `busy`), or, under sustained overload, longer than `overload_wait_s` (reason
-`overload`). Overload is judged from demand, not from the queue: the scenes that arrived in the last
-`DEMAND_WINDOW_S` (served or not) times the average seconds per scene (over the last ~100 batches), over the
-workers' time in that window. Sustained overload starts when demand reaches `OVERLOAD_DEMAND` and ends when it
-falls below `RELEASE_DEMAND` (hysteresis, updated at every arrival). At 2x capacity that is detected within
-~0.3 s, while the queue of a server at half load, which may stand for a second or more by chance, is not
-mistaken for it. A burst on a server with spare capacity may queue up to `max_wait_s` of work and is served;
-sustained overload keeps the queue short so admitted latency stays low.
+`overload`). Overload is judged from demand, not from the queue (`service.cost.Demand`, one for the pool):
+the work offered in the last 0.25 s, served or not (each request priced at its model's average seconds and CPU
+per scene, over the last ~100 batches, plus the CPU a request costs outside the model), over what the workers
+and the usable cores can do in that time; sustained overload starts at 1.5x and ends below 1x. At 2x capacity
+that is detected after 0.19 s of arrivals, while the queue of a server at half load, which may stand for a
+second or more by chance, is not mistaken for it. A burst on a server with spare capacity may queue up to
+`max_wait_s` of work and is served if it is less than 1.5 windows of work (a larger one reads as sustained
+overload); sustained overload keeps the queue short so admitted latency stays low.
 """
 
 from __future__ import annotations
 
 import asyncio
 import math
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -53,14 +55,11 @@ import grpc
 
 from service import metrics as m
 from service.codec import SceneArrays
-from service.cost import CostModel
+from service.cost import CostModel, Demand, usable_cores
 from service.errors import ServiceError
 
 RunFn = Callable[[Sequence[SceneArrays]], list[Any]]
 REMEASURE_S = 1.0  # a cost model older than this is not trusted to drop work at dequeue
-DEMAND_WINDOW_S = 0.5  # arrivals counted over this window to measure demand
-OVERLOAD_DEMAND = 1.5  # demand (x the workers' capacity) that starts sustained overload
-RELEASE_DEMAND = 1.0  # demand below which sustained overload ends
 PREFETCH_PER_WORKER = 1  # batches handed to the executor ahead of the workers, per worker
 SCENE_COST_DECAY = 0.99  # per batch: the average cost of a scene follows the mix of scenes, not the last one
 
@@ -130,13 +129,33 @@ class _Handed:
 
 
 class WorkerPool:
-    """The inference threads the batchers of every model share, and what they have been handed (loop thread only,
-    except `_Handed.started`)."""
+    """The inference threads the batchers of every model share, what they have been handed, and the demand on
+    them and on the process's cores (loop thread only, except `_Handed.started`)."""
 
-    def __init__(self, executor: Executor, workers: int) -> None:
+    def __init__(self, executor: Executor, workers: int, cores: float | None = None) -> None:
         self.executor, self.workers = executor, workers
         self.slots = asyncio.Semaphore(workers * (1 + PREFETCH_PER_WORKER))
         self.handed: set[_Handed] = set()  # handed to the executor and not finished (running or next)
+        self._clocks: dict[int, int] = {}  # worker thread ident -> its CPU clock (written by the workers)
+        if not hasattr(time, "pthread_getcpuclockid"):  # no per-thread clocks: the CPU term is left out
+            cores = math.inf
+        self.demand = Demand(workers, usable_cores() if cores is None else cores, self.worker_cpu_s)
+
+    def on_worker(self) -> None:
+        """Called on a worker thread before each run: its CPU clock joins `worker_cpu_s`."""
+        ident = threading.get_ident()
+        if ident not in self._clocks and hasattr(time, "pthread_getcpuclockid"):
+            self._clocks[ident] = time.pthread_getcpuclockid(ident)
+
+    def worker_cpu_s(self) -> float:
+        """CPU seconds the worker threads have used so far (runs in progress included)."""
+        total = 0.0
+        for clock in list(self._clocks.values()):
+            try:
+                total += time.clock_gettime(clock)
+            except OSError:  # the thread has ended (executor shut down)
+                pass
+        return total
 
     def every_worker_busy(self) -> bool:
         return len(self.handed) >= self.workers
@@ -186,10 +205,7 @@ class MicroBatcher:
         self._queued_scenes = 0
         self._queued_slots = 0
         self.cost = CostModel()
-        self._arrivals: deque[tuple[float, int]] = deque()  # (time.monotonic(), scenes) in the demand window
-        self._arrived_scenes = 0
-        self._scene_s = 0.0  # seconds per scene, exponential average over the last ~100 batches
-        self._overloaded = False
+        self._scene_s = 0.0  # worker seconds per scene, exponential average over the last ~100 batches
         self._measured_at = -math.inf  # time.monotonic() of the last cost measurement
         self._task: asyncio.Task[None] | None = None
         self._tasks: set[asyncio.Task[None]] = set()
@@ -213,27 +229,10 @@ class MicroBatcher:
         # each queued job estimated as its own batch: jobs that do share a batch are cheaper (conservative)
         return (running + self.cost.seconds(self._queued_slots, len(self._jobs))) / self._limits.workers
 
-    def demand(self) -> float:
-        """Work offered in the last DEMAND_WINDOW_S (arrived scenes x seconds per scene) over the workers' time."""
-        lo = time.monotonic() - DEMAND_WINDOW_S
-        while self._arrivals and self._arrivals[0][0] < lo:
-            self._arrived_scenes -= self._arrivals.popleft()[1]
-        return self._arrived_scenes * self._scene_s / (DEMAND_WINDOW_S * self._limits.workers)
-
-    def overloaded(self) -> bool:
-        """Whether the server is in sustained overload (see the module docstring)."""
-        d = self.demand()
-        if d >= OVERLOAD_DEMAND:
-            self._overloaded = True
-        elif d < RELEASE_DEMAND:
-            self._overloaded = False
-        return self._overloaded
-
     def arrive(self, scenes: int) -> None:
-        """Count a request's scenes as offered work, then `check_queue` them (before decoding)."""
-        self._arrivals.append((time.monotonic(), scenes))
-        self._arrived_scenes += scenes
-        self.overloaded()  # the hysteresis state follows every arrival, not only the queued ones
+        """Count a request's scenes as offered work (the pool's demand), then `check_queue` them (before
+        decoding)."""
+        self._pool.demand.arrive(time.monotonic(), scenes * self._scene_s)
         self.check_queue(scenes)
 
     def check_queue(self, extra_scenes: int = 0) -> None:
@@ -248,7 +247,7 @@ class MicroBatcher:
             )
         wait, lim = self.ahead_s(), self._limits
         reason = "busy" if wait > lim.max_wait_s else "overload" if wait > lim.overload_wait_s else None
-        if reason == "overload" and not self.overloaded():
+        if reason == "overload" and not self._pool.demand.overloaded(time.monotonic()):
             reason = None
         if reason:
             limit = lim.max_wait_s if reason == "busy" else lim.overload_wait_s
@@ -379,6 +378,7 @@ class MicroBatcher:
         (the jobs run, their outputs in order, the seconds the run took, the model's exception or None). Reading
         an asyncio future's done() here is a read of its state; the loop re-checks before setting any result."""
         handed.started = now = time.monotonic()
+        self._pool.on_worker()
         m.QUEUE_DEPTH.dec(handed.scenes)
         live = [j for j in batch if not j.future.done() and (j.deadline is None or j.deadline > now)]
         if not live:
@@ -412,6 +412,7 @@ class MicroBatcher:
         """Answer every job of `batch` not answered yet: the ones the worker dropped DEADLINE_EXCEEDED, the ones
         it ran their outputs, or INTERNAL if the model failed."""
         ran = set(live)  # jobs are hashed by identity
+        self._pool.demand.ran(took)
         for job in batch:  # expired while handed over (counted by the servicer)
             if job not in ran and not job.future.done():
                 job.future.set_exception(_not_run("deadline expired while queued"))

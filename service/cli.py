@@ -41,7 +41,7 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--overload-queue-wait-ms",
         type=float,
-        help="the same limit under sustained overload, demand >= 1.5x capacity (default 50)",
+        help="the same limit under sustained overload, demand >= 1.5x capacity (default 20)",
     )
     p.add_argument("--grace-s", type=float, help="drain limit on SIGTERM (default 10)")
     p.add_argument("--drain-delay-s", type=float, help="readiness NOT_SERVING before refusing work (default 0)")

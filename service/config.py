@@ -30,9 +30,9 @@ class ServiceConfig:
         requests to share it (it could not start sooner); on an idle server a lone request runs at once.
     max_batch_padding: scenes share a batch only while padding them to the widest adds at most this fraction
         of their real agent slots (0 = only scenes of equal agent count share a batch).
-    overload_queue_wait_ms: the same limit under sustained overload (scenes offered in the last 0.5 s need
-        at least 1.5x the workers' time, until below 1x); keeps admitted latency low when offered load exceeds
-        capacity. <= max_queue_wait_ms.
+    overload_queue_wait_ms: the same limit under sustained overload (work offered in the last 0.25 s needs
+        at least 1.5x what the workers and the usable cores can do, until below 1x; `service.cost.Demand`);
+        keeps admitted latency low when offered load exceeds capacity. <= max_queue_wait_ms.
     metrics_host: bind address of /metrics (empty = `host`), e.g. 127.0.0.1 for a local scraper only.
     token_file: bearer tokens, one per line (`#` comments); set, every RPC but health needs
         `authorization: Bearer <token>` (e.g. a Kubernetes Secret mounted as a file).
@@ -65,7 +65,7 @@ class ServiceConfig:
     max_queue_delay_ms: float = 2.0
     max_queue: int = 256
     max_queue_wait_ms: float = 800.0
-    overload_queue_wait_ms: float = 50.0
+    overload_queue_wait_ms: float = 20.0  # 2x overload on one core: admitted p99 <= 3x unloaded (README)
     grace_s: float = 10.0
     drain_delay_s: float = 0.0
     max_message_bytes: int = io_spec.MAX_MESSAGE_BYTES

@@ -208,8 +208,8 @@ class RefinerServicer:
         refine = method == "Refine"
         batcher = st.refine if refine else st.predict
         assert batcher is not None
+        _check_request_size(request)  # first: an oversized request is refused, not counted as offered work
         batcher.arrive(len(request.scenes))  # counted as demand, shed before any decoding
-        _check_request_size(request)
         results: list[pb.SceneResult] = [pb.SceneResult(scene_id=s.scene_id) for s in request.scenes]
         if st.decoder is not None and request.ByteSize() > INLINE_DECODE_BYTES:
             loop = asyncio.get_running_loop()

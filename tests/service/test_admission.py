@@ -3,6 +3,7 @@ refuse every small request after one large one, and bursts served where sustaine
 
 from __future__ import annotations
 
+import os
 import time
 
 import grpc
@@ -13,7 +14,7 @@ from svc_helpers import metric, synthetic_scene
 from service._proto import refiner_pb2 as pb
 from service.batcher import BatchLimits, split_jobs
 from service.codec import SceneArrays
-from service.cost import CostModel
+from service.cost import CostModel, Demand, usable_cores
 
 
 def test_cost_model_learns_each_size_class_and_follows_recent_batches():
@@ -34,6 +35,150 @@ def test_one_maximal_batch_does_not_pin_the_estimate_of_small_ones():
     assert cost.seconds(10) == pytest.approx(7.6 / 1024 * 10)  # < 0.1 s: a 1 s request is admitted
     cost.observe(10, 0.002)
     assert cost.seconds(10) == pytest.approx(0.002)  # judged by its own class from its first run on
+
+
+class _Clock:
+    """A fake CPU clock the test advances by hand."""
+
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def _one_core(served_per_s: float) -> tuple[Demand, _Clock, _Clock]:
+    """A Demand for one worker on one core, with fake process and model CPU clocks."""
+    process, model = _Clock(), _Clock()
+    return Demand(workers=1, cores=1.0, model_cpu=model, cpu_clock=process), process, model
+
+
+def _offer(d: Demand, process: _Clock, model: _Clock, t0: float, rate: float, seconds: float, served: float) -> float:
+    """One-scene requests (3 ms of model, wall and CPU) offered at `rate` per second for `seconds` from `t0`, of
+    which `served` per second run (and cost 1 ms of CPU outside the model) and the rest are refused (0.3 ms);
+    returns the end time."""
+    n, owed = int(rate * seconds), 0.0
+    for i in range(n):
+        owed += served / rate
+        if owed >= 1.0:
+            owed -= 1.0
+            model.t += 0.003
+            process.t += 0.003 + 0.001
+            d.ran(0.003)
+        else:
+            process.t += 0.0003
+        d.arrive(t0 + i / rate, 0.003)
+    return t0 + n / rate
+
+
+def test_demand_counts_the_cpu_a_request_costs_outside_the_model():
+    """One worker on one core, 3 ms of model and 1 ms outside it per served scene, 0.3 ms per refusal: 500
+    requests/s, of which the core serves 230 (1 s of CPU per second). Pricing scenes by the model alone reads
+    500 x 3 ms = 1.5x; counting the CPU outside the model it reads 500 x (3 + 0.62) ms = 1.81x."""
+    d, process, model = _one_core(230.0)
+    t = _offer(d, process, model, 0.0, 500.0, 1.0, served=230.0)
+    assert d.overhead_s == pytest.approx((230 * 0.001 + 270 * 0.0003) / 500, rel=0.05)
+    assert d.cpu_per_wall == pytest.approx(1.0)
+    assert d.ratio(t) == pytest.approx(500 * (0.003 + d.overhead_s), rel=0.03) and d.overloaded(t)
+    t = _offer(d, process, model, t, 125.0, 1.0, served=125.0)  # then half of capacity, all served
+    assert d.overhead_s == pytest.approx(0.001, rel=0.05)
+    assert d.ratio(t) == pytest.approx(0.5, rel=0.05) and not d.overloaded(t)
+
+
+def test_demand_prices_a_model_that_waits_by_its_cpu_not_its_wall_time():
+    """A model whose runs take 3 ms of wall time and no CPU (it waits, e.g. on an accelerator): the CPU term
+    counts only the 1 ms per request outside it."""
+    process, model = _Clock(), _Clock()
+    d = Demand(workers=4, cores=1.0, model_cpu=model, cpu_clock=process)
+    for i in range(250):  # 500 requests/s for 0.5 s, all served
+        process.t += 0.001
+        d.ran(0.003)
+        d.arrive(i / 500, 0.003)
+    assert d.cpu_per_wall == 0.0 and d.overhead_s == pytest.approx(0.001, rel=0.05)
+    assert d.ratio(0.5) == pytest.approx(500 * 0.001, rel=0.05)  # CPU 0.5x (workers: 500 x 3 ms / 4 = 0.375x)
+
+
+def test_demand_with_more_cores_than_workers_is_bound_by_the_workers():
+    process, model = _Clock(), _Clock()
+    d = Demand(workers=1, cores=4.0, model_cpu=model, cpu_clock=process)
+    t = _offer(d, process, model, 0.0, 500.0, 1.0, served=330.0)  # 1 worker: 330 x 3 ms of it per second
+    assert d.ratio(t) == pytest.approx(500 * 0.003, rel=0.03) and d.overloaded(t)  # workers: 1.5x; CPU: ~0.45x
+
+
+def test_demand_does_not_learn_a_request_cost_from_an_idle_server():
+    d, process, model = _one_core(100.0)
+    t = _offer(d, process, model, 0.0, 100.0, 1.0, served=100.0)
+    process.t += 0.5  # an hour idle: health checks and scrapes used 0.5 s of CPU
+    d.arrive(t + 3600.0, 0.003)
+    assert d.overhead_s == pytest.approx(0.001, rel=0.05)
+    assert d.ratio(t + 3600.0) == pytest.approx(0.004 / d.window_s)  # that one request alone in its window
+    assert Demand(1, 1.0, model_cpu=lambda: 0.0).ratio(0.0) == 0.0  # nothing offered: no demand
+
+
+def _burn(seconds: float) -> None:
+    end = time.thread_time() + seconds
+    while time.thread_time() < end:
+        pass
+
+
+def test_the_pool_measures_its_workers_cpu_live_and_per_wall_second():
+    """Through a real pool and batcher: a model that sleeps uses no CPU per wall second, one that computes uses
+    ~1; the worker threads' CPU is read live, so a run counts while it is still running."""
+    import asyncio
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    from service.batcher import MicroBatcher, WorkerPool
+
+    async def run_ten(model) -> WorkerPool:
+        pool = WorkerPool(ThreadPoolExecutor(1), 1, cores=1.0)
+        batcher = MicroBatcher("refiner", model, pool, BatchLimits(4, 256, 0.0, 64, 1))
+        batcher.start()
+        for _ in range(10):  # 10 runs of 20 ms: the clocks are read at arrivals >= 20 ms apart
+            batcher.arrive(1)
+            await batcher.submit([_arrays(3)], None)
+        batcher.arrive(1)
+        await batcher.close()
+        return pool
+
+    idle = asyncio.run(run_ten(lambda scenes: (time.sleep(0.02), [None] * len(scenes))[1]))
+    idle.executor.shutdown()
+    assert idle.demand.cpu_per_wall < 0.2
+    pool = asyncio.run(run_ten(lambda scenes: (_burn(0.02), [None] * len(scenes))[1]))
+    assert pool.demand.cpu_per_wall > 0.8
+    before = pool.worker_cpu_s()
+    assert before >= 0.2  # ten runs of 20 ms
+    started, done = threading.Event(), threading.Event()
+
+    def long_run() -> None:  # a run of 50 ms of CPU that then waits to finish
+        pool.on_worker()
+        started.set()
+        _burn(0.05)
+        done.wait(5)
+
+    future = pool.executor.submit(long_run)
+    assert started.wait(5)
+    time.sleep(0.2)  # the burn (50 ms of CPU) is over, the run is not
+    assert pool.worker_cpu_s() >= before + 0.05  # counted before the run has finished
+    done.set()
+    future.result()
+    pool.executor.shutdown()
+
+
+def test_usable_cores_follows_a_cgroup_cpu_quota(tmp_path):
+    affinity = float(len(os.sched_getaffinity(0)))
+    assert usable_cores(tmp_path) == affinity  # no cgroup files: the affinity
+    (tmp_path / "cpu.max").write_text("max 100000\n")
+    assert usable_cores(tmp_path) == affinity  # v2 without a limit
+    (tmp_path / "cpu.max").write_text("50000 100000\n")
+    assert usable_cores(tmp_path) == 0.5  # v2: half a core
+    (tmp_path / "cpu.max").unlink()
+    (tmp_path / "cpu").mkdir()
+    (tmp_path / "cpu" / "cpu.cfs_quota_us").write_text("-1\n")
+    (tmp_path / "cpu" / "cpu.cfs_period_us").write_text("100000\n")
+    assert usable_cores(tmp_path) == affinity  # v1 without a limit
+    (tmp_path / "cpu" / "cpu.cfs_quota_us").write_text("25000\n")
+    assert usable_cores(tmp_path) == 0.25  # v1: a quarter of a core
 
 
 def _arrays(agents: int) -> SceneArrays:
