@@ -62,6 +62,7 @@ RunFn = Callable[[Sequence[SceneArrays]], list[Any]]
 REMEASURE_S = 1.0  # a cost model older than this is not trusted to drop work at dequeue
 PREFETCH_PER_WORKER = 1  # batches handed to the executor ahead of the workers, per worker
 SCENE_COST_DECAY = 0.99  # per batch: the average cost of a scene follows the mix of scenes, not the last one
+THREAD_CLOCKS = hasattr(time, "pthread_getcpuclockid")  # per-thread CPU clocks (Linux); without: no CPU term
 
 
 @dataclass(frozen=True)
@@ -137,14 +138,13 @@ class WorkerPool:
         self.slots = asyncio.Semaphore(workers * (1 + PREFETCH_PER_WORKER))
         self.handed: set[_Handed] = set()  # handed to the executor and not finished (running or next)
         self._clocks: dict[int, int] = {}  # worker thread ident -> its CPU clock (written by the workers)
-        if not hasattr(time, "pthread_getcpuclockid"):  # no per-thread clocks: the CPU term is left out
-            cores = math.inf
-        self.demand = Demand(workers, usable_cores() if cores is None else cores, self.worker_cpu_s)
+        cores = (usable_cores() if cores is None else cores) if THREAD_CLOCKS else math.inf
+        self.demand = Demand(workers, cores, self.worker_cpu_s)
 
     def on_worker(self) -> None:
         """Called on a worker thread before each run: its CPU clock joins `worker_cpu_s`."""
         ident = threading.get_ident()
-        if ident not in self._clocks and hasattr(time, "pthread_getcpuclockid"):
+        if THREAD_CLOCKS and ident not in self._clocks:
             self._clocks[ident] = time.pthread_getcpuclockid(ident)
 
     def worker_cpu_s(self) -> float:

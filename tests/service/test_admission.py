@@ -47,7 +47,7 @@ class _Clock:
         return self.t
 
 
-def _one_core(served_per_s: float) -> tuple[Demand, _Clock, _Clock]:
+def _one_core() -> tuple[Demand, _Clock, _Clock]:
     """A Demand for one worker on one core, with fake process and model CPU clocks."""
     process, model = _Clock(), _Clock()
     return Demand(workers=1, cores=1.0, model_cpu=model, cpu_clock=process), process, model
@@ -75,7 +75,7 @@ def test_demand_counts_the_cpu_a_request_costs_outside_the_model():
     """One worker on one core, 3 ms of model and 1 ms outside it per served scene, 0.3 ms per refusal: 500
     requests/s, of which the core serves 230 (1 s of CPU per second). Pricing scenes by the model alone reads
     500 x 3 ms = 1.5x; counting the CPU outside the model it reads 500 x (3 + 0.62) ms = 1.81x."""
-    d, process, model = _one_core(230.0)
+    d, process, model = _one_core()
     t = _offer(d, process, model, 0.0, 500.0, 1.0, served=230.0)
     assert d.overhead_s == pytest.approx((230 * 0.001 + 270 * 0.0003) / 500, rel=0.05)
     assert d.cpu_per_wall == pytest.approx(1.0)
@@ -106,7 +106,7 @@ def test_demand_with_more_cores_than_workers_is_bound_by_the_workers():
 
 
 def test_demand_does_not_learn_a_request_cost_from_an_idle_server():
-    d, process, model = _one_core(100.0)
+    d, process, model = _one_core()
     t = _offer(d, process, model, 0.0, 100.0, 1.0, served=100.0)
     process.t += 0.5  # an hour idle: health checks and scrapes used 0.5 s of CPU
     d.arrive(t + 3600.0, 0.003)
