@@ -21,6 +21,11 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--inter-op-threads", type=int, help="onnxruntime inter-op threads (default 1)")
     p.add_argument("--inference-workers", type=int, help="batches run at once (default 2, one per core here)")
     p.add_argument(
+        "--worker-nice",
+        type=int,
+        help="inference threads this much nicer than the process, so the event loop preempts them (default 10)",
+    )
+    p.add_argument(
         "--max-batch-scenes",
         type=int,
         help="scene cap per batch; a larger request is split over the workers (default 4)",

@@ -12,6 +12,7 @@ from model import io_spec
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 ENV_PREFIX = "SREFINER_"
+MAX_NICE = 19  # the lowest priority Linux gives a thread
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,10 @@ class ServiceConfig:
         (106 KB), so the default 256 entries stay under 28 MB.
     max_connection_age_s / max_connection_age_grace_s: connections are closed (GOAWAY) after this age, with
         this grace for their RPCs, so clients re-resolve and spread over replicas; 0 = no limit.
+    worker_nice: the inference threads run this much nicer than the process (its nice value + this, at most 19;
+        Linux), so that the event loop, which accepts, decodes and answers every request, is not left waiting
+        for a core behind them; 0 = the same priority. On a machine shared with other busy processes this also
+        lowers the inference threads' share against those (README "Latency and throughput", session 21).
     """
 
     host: str = "127.0.0.1"
@@ -83,6 +88,7 @@ class ServiceConfig:
     lane_cache: int = 256
     max_connection_age_s: float = 300.0
     max_connection_age_grace_s: float = 30.0
+    worker_nice: int = 10  # 2-core machine: histogram / client 0.85-0.86 against 0.76-0.78 at 0 (README)
 
     def __post_init__(self) -> None:
         _check(0 <= self.port <= 65535, "port must be in 0..65535")
@@ -102,6 +108,7 @@ class ServiceConfig:
         _check(self.max_queue_delay_ms >= 0, "max_queue_delay_ms must be >= 0")
         _check(self.max_batch_padding >= 0, "max_batch_padding must be >= 0")
         _check(self.lane_cache >= 0, "lane_cache must be >= 0 (0 = off)")
+        _check(0 <= self.worker_nice <= MAX_NICE, f"worker_nice must be in 0..{MAX_NICE} (0 = the same priority)")
         _check(
             0 < self.overload_queue_wait_ms <= self.max_queue_wait_ms,
             "need 0 < overload_queue_wait_ms <= max_queue_wait_ms",

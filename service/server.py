@@ -14,6 +14,9 @@ from __future__ import annotations
 import asyncio
 import functools
 import logging
+import os
+import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -28,7 +31,7 @@ from service import metrics as m
 from service._proto import refiner_pb2 as pb
 from service.auth import TokenCheck, TokenInterceptor, read_tokens
 from service.batcher import BatchLimits, MicroBatcher, WorkerPool
-from service.config import ServiceConfig
+from service.config import MAX_NICE, ServiceConfig
 from service.engine import Engine
 from service.lane_cache import LaneCache
 from service.pipeline import predict_batch, refine_batch
@@ -50,12 +53,31 @@ def _credentials(cfg: ServiceConfig) -> grpc.ServerCredentials:
     return grpc.ssl_server_credentials([(key, cert)], root_certificates=ca, require_client_auth=ca is not None)
 
 
+def nicer_thread(delta: int) -> None:
+    """Raise the calling thread's nice value by `delta` (at most MAX_NICE): the inference executor's initializer.
+
+    Linux only (there a thread has its own nice value, addressed by its native id); elsewhere, or if the kernel
+    refuses, the thread keeps its priority and a warning says so. Raising a nice value needs no privilege."""
+    if delta <= 0:
+        return
+    if not sys.platform.startswith("linux"):
+        log.warning("worker_nice=%d ignored: per-thread priorities need Linux", delta)
+        return
+    tid = threading.get_native_id()
+    try:
+        os.setpriority(os.PRIO_PROCESS, tid, min(MAX_NICE, os.getpriority(os.PRIO_PROCESS, tid) + delta))
+    except OSError as e:
+        log.warning("worker_nice=%d not applied: %s", delta, e)
+
+
 class RefinerServer:
     """One serving process. `await start()` returns once listening; models load in the background."""
 
     def __init__(self, cfg: ServiceConfig) -> None:
         self.cfg = cfg
-        self.executor = ThreadPoolExecutor(cfg.inference_workers, thread_name_prefix="srefiner-infer")
+        self.executor = ThreadPoolExecutor(
+            cfg.inference_workers, "srefiner-infer", initializer=nicer_thread, initargs=(cfg.worker_nice,)
+        )
         self.decoder = ThreadPoolExecutor(1, thread_name_prefix="srefiner-decode")
         self.state = ServingState(
             max_message_bytes=cfg.max_message_bytes,

@@ -32,6 +32,8 @@ def test_precedence_flags_env_defaults():
         {"max_concurrent_streams": 0},
         {"max_connection_age_s": -1},
         {"health_port": 70000},
+        {"worker_nice": -1},
+        {"worker_nice": 20},
     ],
     ids=[
         "queue",
@@ -46,6 +48,8 @@ def test_precedence_flags_env_defaults():
         "streams",
         "age",
         "health_port",
+        "nice_negative",
+        "nice_above_19",
     ],
 )
 def test_invalid_values_fail_at_start(bad):

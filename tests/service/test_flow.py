@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import asyncio
+import os
+import sys
 import threading
 import time
 import urllib.request
@@ -14,6 +16,8 @@ from grpc_health.v1 import health_pb2, health_pb2_grpc
 from svc_helpers import metric, synthetic_scene
 
 from service._proto import refiner_pb2 as pb
+from service.config import MAX_NICE
+from service.server import nicer_thread
 
 SERVING = health_pb2.HealthCheckResponse.SERVING
 NOT_SERVING = health_pb2.HealthCheckResponse.NOT_SERVING
@@ -268,3 +272,38 @@ def test_while_every_worker_is_busy_a_batch_waits_for_company(make_server):
     assert all(f.result().results[0].status.code == 0 for f in (first, second, third))
     _wait(_idle)
     assert _ran() == before + 2  # the first batch, then the second and third together
+
+
+def _worker_nice(st) -> list[int]:  # noqa: ANN001
+    """Nice values of this server's inference threads, read from the kernel."""
+    threads = list(st.server.executor._threads)  # ThreadPoolExecutor's own set of its threads
+    return [os.getpriority(os.PRIO_PROCESS, t.native_id) for t in threads if t.native_id]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread nice values are Linux's")
+@pytest.mark.parametrize("delta", [0, 7])
+def test_inference_threads_run_nicer_than_the_event_loop(make_server, delta):
+    # the event loop (accept, decode, answer) must not wait for a core behind the inference threads
+    base = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    st = make_server(worker_nice=delta, inference_workers=2)
+    reqs = [pb.RefineRequest(scenes=[synthetic_scene(f"n{i}", agents=3, seed=i)]) for i in range(8)]
+    with ThreadPoolExecutor(4) as pool:  # enough at once that both workers start
+        assert all(r.results[0].status.code == 0 for r in pool.map(lambda r: st.stub.Refine(r, timeout=10), reqs))
+    nice = _worker_nice(st)
+    assert nice and set(nice) == {min(MAX_NICE, base + delta)}
+    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == base  # the caller's thread untouched
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread nice values are Linux's")
+def test_thread_nice_value_is_capped_at_the_lowest_priority():
+    seen: list[int] = []
+
+    def run() -> None:
+        nicer_thread(MAX_NICE)
+        nicer_thread(MAX_NICE)  # already at the cap: stays there, no error
+        seen.append(os.getpriority(os.PRIO_PROCESS, threading.get_native_id()))
+
+    t = threading.Thread(target=run)
+    t.start()
+    t.join(5)
+    assert seen == [MAX_NICE]
