@@ -23,7 +23,7 @@ def add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--worker-nice",
         type=int,
-        help="inference threads this much nicer than the process, so the event loop preempts them (default 10)",
+        help="inference threads this much nicer than the process, so the event loop gets a core first (default 10)",
     )
     p.add_argument(
         "--max-batch-scenes",

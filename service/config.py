@@ -54,7 +54,8 @@ class ServiceConfig:
     worker_nice: the inference threads run this much nicer than the process (its nice value + this, at most 19;
         Linux), so that the event loop, which accepts, decodes and answers every request, is not left waiting
         for a core behind them; 0 = the same priority. On a machine shared with other busy processes this also
-        lowers the inference threads' share against those (README "Latency and throughput", session 21).
+        lowers the inference threads' share against those (README "Latency and throughput", session 21). Model
+        loading and warm-up run on these threads too, and onnxruntime's intra-op threads inherit their value.
     """
 
     host: str = "127.0.0.1"

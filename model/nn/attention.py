@@ -108,20 +108,23 @@ class EdgeBiasSelfAttention(_Block):
         super().__init__(dim, heads, dropout, ffn_mult, pair=True)
         self.norm = nn.LayerNorm(dim)
 
-    def pair_terms(self, pair: Tensor, after: nn.Linear | None = None) -> tuple[Tensor, Tensor]:
+    def pair_terms(
+        self, pair: Tensor, after: nn.Linear | None = None, lead: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
         """pair (..., N, N, D) or broadcastable -> (bias (..., H, N, N), value offsets (..., N, N, D)).
 
         after: the pair feature is after(pair), the last Linear of the caller's pair MLP (no nonlinearity between
         the two): folded into this projection, W_p (W_a h + b_a) + b_p = (W_p W_a) h + (W_p b_a + b_p), one product
-        per pair row fewer (constants of the exported graph; the same function, rounded in another order)."""
+        per pair row fewer (constants of the exported graph; the same function, rounded in another order).
+        lead: pair's leading sizes if the caller has them (`model.nn.rows.leading_sizes`)."""
         w, b, d = self.pair.weight, self.pair.bias, self.pair.weight.shape[0] - self.heads
         if after is not None:
             w, b = w @ after.weight, w @ after.bias + b
         # two products with row blocks of the one weight (constants of the exported graph), not one product
         # sliced: slicing the (..., N, N, D + H) result would copy it
-        bias = on_rows(lambda r: nn.functional.linear(r, w[d:], b[d:]), pair)
+        bias = on_rows(lambda r: nn.functional.linear(r, w[d:], b[d:]), pair, lead)
         n = bias.dim()
-        values = on_rows(lambda r: nn.functional.linear(r, w[:d], b[:d]), pair)
+        values = on_rows(lambda r: nn.functional.linear(r, w[:d], b[:d]), pair, lead)
         return bias.permute(*range(n - 3), n - 1, n - 3, n - 2), values
 
     def forward(self, x: Tensor, bias: Tensor, values: Tensor, mask: Tensor) -> Tensor:

@@ -28,11 +28,12 @@ class MLP(nn.Sequential):
                 layers.append(nn.ReLU())
         super().__init__(*layers)
 
-    def forward(self, x: Tensor) -> Tensor:
-        """(..., dims[0]) -> (..., dims[-1]), computed on the rows as one 2-D matrix (`on_rows`)."""
-        return on_rows(super().forward, x)
+    def forward(self, x: Tensor, lead: Tensor | None = None) -> Tensor:
+        """(..., dims[0]) -> (..., dims[-1]), computed on the rows as one 2-D matrix (`on_rows`; lead: x's leading
+        sizes if the caller has them, `model.nn.rows.leading_sizes`)."""
+        return on_rows(super().forward, x, lead)
 
-    def hidden(self, x: Tensor) -> Tensor:
+    def hidden(self, x: Tensor, lead: Tensor | None = None) -> Tensor:
         """(..., dims[0]) -> (..., dims[-2]): every layer but the last Linear, on rows, for a caller that folds
         that Linear into its own next product (`EdgeBiasSelfAttention.pair_terms`)."""
 
@@ -41,7 +42,7 @@ class MLP(nn.Sequential):
                 r = layer(r)
             return r
 
-        return on_rows(run, x)
+        return on_rows(run, x, lead)
 
     @property
     def last(self) -> nn.Linear:

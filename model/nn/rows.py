@@ -8,7 +8,14 @@ import torch
 from torch import Tensor
 
 
-def on_rows(fn: Callable[[Tensor], Tensor], x: Tensor) -> Tensor:
+def leading_sizes(x: Tensor) -> Tensor:
+    """x (..., C) -> int64 (x.dim() - 1,) its leading sizes as a tensor (a Shape and a Slice when exported), to be
+    passed as `on_rows(..., lead=)` for every tensor with the same leading sizes: the exported graph then computes
+    them once, and the reshapes back to the same width share one target shape."""
+    return torch._shape_as_tensor(x)[:-1]
+
+
+def on_rows(fn: Callable[[Tensor], Tensor], x: Tensor, lead: Tensor | None = None) -> Tensor:
     """fn applied to x (..., C) flattened to one (N, C) matrix of rows, the result reshaped to (..., C').
 
     fn must map rows to rows (Linear, LayerNorm, ReLU, MLPs). The same values as fn(x); in an exported graph
@@ -16,10 +23,11 @@ def on_rows(fn: Callable[[Tensor], Tensor], x: Tensor) -> Tensor:
     input the bias is a second pass over the result (8 % of the refiner's time at 64 agents, whose pair MLPs
     have K x A x A rows). Exported as one Flatten, then Shape, Slice, Concat and Reshape for the leading sizes,
     which are read as a tensor: Python ints from x.shape can be traced as constants. Needs the TorchScript
-    exporter (the one `model.export` uses).
+    exporter (the one `model.export` uses). lead: `leading_sizes` of a tensor with x's leading sizes (computed
+    once for several calls); None = x's own.
     """
     if x.dim() <= 2:
         return fn(x)
     out = fn(x.flatten(0, -2))
-    shape = torch.cat([torch._shape_as_tensor(x)[:-1], torch._shape_as_tensor(out)[-1:]])
+    shape = torch.cat([leading_sizes(x) if lead is None else lead, torch._shape_as_tensor(out)[-1:]])
     return torch._reshape_from_tensor(out, shape)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 from torch import Tensor, nn
@@ -26,10 +26,22 @@ from torch import Tensor, nn
 from model.nn.attention import EdgeBiasSelfAttention, NeighbourAttention
 from model.nn.embedding import MLP, FourierEmbedding
 from model.nn.geometry import rotate, rotate_inv, rotation, safe_norm
-from model.nn.rows import on_rows
+from model.nn.rows import leading_sizes, on_rows
 from model.refiner import topology as topo
 from model.refiner.config import RefinerConfig, refiner_config_from_dict
 from model.refiner.context import SceneContext
+
+
+class Keys(NamedTuple):
+    """What one segment's topology gives the attention (`SRefiner._topology`): tt_edge (B, K, A, A, D) or
+    (B, 1, A, A, D), tt_mask (B, K, A, A), tl_kv (B, A, K', M, D), tl_mask (B, A, K, M), and pairs: tt_edge's
+    leading sizes (`model.nn.rows.leading_sizes`), None when tt_edge is broadcast over the modes."""
+
+    tt_edge: Tensor
+    tt_mask: Tensor
+    tl_kv: Tensor
+    tl_mask: Tensor
+    pairs: Tensor | None
 
 
 class _Stage(nn.Module):
@@ -130,17 +142,17 @@ class SRefiner(nn.Module):
         table = topo.lane_table(lanes, lane_attr, lane_mask, pad)
         rot_y = rot[:, :, None, None]  # (B, A, 1, 1, 2, 2)
         y = rotate_inv(modes - origin[:, :, None, None], rot_y).flatten(-2)  # local frame, (B, A, K, T * 2)
-        enc = self.traj_enc
-        feat = on_rows(lambda r: enc.after_first(self.pe.linear(r, enc[0])), y)  # traj_enc(pe(y)), (B, A, K, D)
+        enc, tokens = self.traj_enc, leading_sizes(y)  # (B, A, K): every per-trajectory MLP's leading sizes
+        feat = on_rows(lambda r: enc.after_first(self.pe.linear(r, enc[0])), y, tokens)  # traj_enc(pe(y)), (B, A, K, D)
         if self.context is not None and self.fuse is not None:
             ctx = self.context(hist_xy, hist_mask, pose, agent_mask, table)
-            feat = self.fuse(torch.cat([feat, ctx.unsqueeze(2).expand_as(feat)], -1))
+            feat = self.fuse(torch.cat([feat, ctx.unsqueeze(2).expand_as(feat)], -1), tokens)
         if self.embed_in is not None:
             if mode_embed is None:
                 raise ValueError("this refiner reads the forecaster's mode embeddings: pass mode_embed")
             feat = feat + self.embed_in(mode_embed)
         pose_edge = topo.relative_pose(origin, rot) if not self._tt_soft else None
-        keys: list[tuple[Tensor, Tensor, Tensor, Tensor]] | None = None  # per segment
+        keys: list[Keys] | None = None  # per segment
         outs, scales = [], []
         if with_scale and self.scale_head is None:
             raise ValueError("with_scale needs a network built with scale_head=true")
@@ -160,11 +172,11 @@ class SRefiner(nn.Module):
             deltas, seg_scales = [], []
             for s in range(segs):  # the tokens carry over; a segment does not see the deltas of the ones before it
                 stage = self.stages[(0 if cfg.shared_iterations else it) * segs + s]
-                feat = self._attend(stage, feat, *keys[s], self._mode_keys(y))
+                feat = self._attend(stage, feat, keys[s], self._mode_keys(y))
                 token = feat + self.iter_embed[it]
                 if self.segment_embed is not None:
                     token = token + self.segment_embed[s]
-                deltas.append(self.head(token))  # local-frame deltas of segment s, (B, A, K, T / S * 2)
+                deltas.append(self.head(token, tokens))  # local-frame deltas of segment s, (B, A, K, T / S * 2)
                 if with_scale and self.scale_head is not None:
                     seg_scales.append(self.scale_head(token))
             step = _joined(deltas)  # (B, A, K, T * 2)
@@ -194,24 +206,29 @@ class SRefiner(nn.Module):
         lanes: topo.Lanes,
         agent_mask: Tensor,
         pose_edge: Tensor | None,
-    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    ) -> Keys:
         """Keys and masks of one segment (kin: its (B, A, K, T', 6) kinematics, `_pieces`): tt_edge (B, K, A, A, D),
         tt_mask (B, K, A, A), tl_kv (B, A, K', M, D) (K' = 1 when the lanes are chosen once per agent and the
-        topology has no lambda term, else K), tl_mask (B, A, K, M). With edge-bias attention tt_edge is tt_phi without
-        its last Linear (`MLP.hidden`), which the attention folds into its own pair projection."""
+        topology has no lambda term, else K), tl_mask (B, A, K, M), and tt_edge's leading sizes (None when it is
+        broadcast over the modes). With edge-bias attention tt_edge is tt_phi without its last Linear
+        (`MLP.hidden`), which the attention folds into its own pair projection."""
         cfg = self.cfg
         with torch.set_grad_enabled(torch.is_grad_enabled() and not cfg.detach_topology):
             tt, tt_mask, tl = self._geometry(kin, origin, rot, lanes, agent_mask)
         pair = tt.feat if pose_edge is None else pose_edge
+        pairs: Tensor | None = leading_sizes(pair)  # computed once for every pair MLP and projection
         # edge-bias attention folds tt_phi's last Linear into its pair projection (`_attend`)
-        tt_edge = self.tt_phi.hidden(pair) if self._edge_bias else self.tt_phi(pair)
+        tt_edge = self.tt_phi.hidden(pair, pairs) if self._edge_bias else self.tt_phi(pair, pairs)
         if pose_edge is not None:
-            tt_edge = tt_edge.unsqueeze(1)  # (B, 1, A, A, D), same for every mode
-        lane = self.lane_enc(torch.cat([tl.lanes_local.flatten(-2), tl.attr], -1))  # L_k^(i), (B, A, K', M, D)
+            tt_edge, pairs = tt_edge.unsqueeze(1), None  # (B, 1, A, A, D), same for every mode
+        per_traj = leading_sizes(tl.feat)  # (B, A, K, M)
+        lane_in = torch.cat([tl.lanes_local.flatten(-2), tl.attr], -1)
+        lane = self.lane_enc(lane_in, per_traj if cfg.preselect_stride > 0 else None)  # L_k^(i), (B, A, K', M, D)
         if self.tl_lambda is not None:
-            lane = lane + self.tl_lambda(tl.feat)
+            lane = lane + self.tl_lambda(tl.feat, per_traj)
+        tl_kv = self.tl_phi(lane, per_traj if cfg.preselect_stride > 0 or self.tl_lambda is not None else None)
         tl_mask = tl.valid & (tl.dist <= cfg.tl_radius) & agent_mask[:, :, None, None]
-        return tt_edge, tt_mask, self.tl_phi(lane), tl_mask
+        return Keys(tt_edge, tt_mask, tl_kv, tl_mask, pairs)
 
     def _geometry(
         self,
@@ -241,28 +258,20 @@ class SRefiner(nn.Module):
         diff = end.unsqueeze(2) - end.unsqueeze(3)  # (B, A, k, k', 2)
         return self.mode_edge(torch.cat([diff, safe_norm(diff).unsqueeze(-1)], -1))
 
-    def _attend(
-        self,
-        stage: _Stage,
-        feat: Tensor,
-        tt_edge: Tensor,
-        tt_mask: Tensor,
-        tl_kv: Tensor,
-        tl_mask: Tensor,
-        mode_edge: Tensor | None = None,
-    ) -> Tensor:
+    def _attend(self, stage: _Stage, feat: Tensor, keys: Keys, mode_edge: Tensor | None = None) -> Tensor:
         """feat (B, A, K, D) -> (B, A, K, D): per layer, T-T attention within each mode, [attention over the
-        agent's own modes,] then T-L attention."""
+        agent's own modes,] then T-L attention, with one segment's `Keys` (`_topology`)."""
         for i, (tt, tl) in enumerate(zip(stage.tt, stage.tl, strict=True)):
             f = feat.transpose(1, 2)  # (B, K, A, D)
             if isinstance(tt, EdgeBiasSelfAttention):  # phi(sigma(i <- j)) as a logit bias and a value offset
-                f = tt(f, *tt.pair_terms(tt_edge, after=self.tt_phi.last), tt_mask).transpose(1, 2)
+                terms = tt.pair_terms(keys.tt_edge, after=self.tt_phi.last, lead=keys.pairs)
+                f = tt(f, *terms, keys.tt_mask).transpose(1, 2)
             else:  # keys F_j + phi(sigma(i <- j))
-                f = tt(f, f.unsqueeze(2) + tt_edge, tt_mask).transpose(1, 2)
+                f = tt(f, f.unsqueeze(2) + keys.tt_edge, keys.tt_mask).transpose(1, 2)
             if mode_edge is not None:
                 every = torch.ones_like(mode_edge[..., 0], dtype=torch.bool)
                 f = stage.tm[i](f, f.unsqueeze(2) + mode_edge, every)  # keys F_k' + phi(Y_k' - Y_k)
-            feat = tl(f, tl_kv, tl_mask)
+            feat = tl(f, keys.tl_kv, keys.tl_mask)
         return feat
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 from model.nn.geometry import rotate_inv, soft_direction, to_frame, velocity_acceleration
@@ -178,12 +179,9 @@ class LaneSelection(NamedTuple):
 def lane_table(points: Tensor, attr: Tensor, mask: Tensor, pad: int) -> Lanes:
     """points (B, L, P, 2), attr (B, L, C), mask (B, L) -> `Lanes` with `pad` dummy lanes appended."""
 
-    def padded(x: Tensor) -> Tensor:
-        return torch.cat([x, torch.zeros_like(x[:, :1]).expand(-1, pad, *x.shape[2:])], 1)
-
-    points, attr, mask = padded(points), padded(attr), padded(mask)
     flag = mask.unsqueeze(-1).to(attr.dtype)
-    return Lanes(points, mask, torch.cat([points[..., 0], points[..., 1], attr, flag], -1))
+    packed = F.pad(torch.cat([points[..., 0], points[..., 1], attr, flag], -1), (0, 0, 0, pad))  # one Pad each
+    return Lanes(F.pad(points, (0, 0, 0, 0, 0, pad)), packed[..., -1] > 0.5, packed)
 
 
 def gather_lanes(table: Tensor, idx: Tensor) -> Tensor:

@@ -291,11 +291,12 @@ def test_inference_threads_run_nicer_than_the_event_loop(make_server, delta):
         assert all(r.results[0].status.code == 0 for r in pool.map(lambda r: st.stub.Refine(r, timeout=10), reqs))
     nice = _worker_nice(st)
     assert nice and set(nice) == {min(MAX_NICE, base + delta)}
-    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == base  # the caller's thread untouched
+    loop_tid = st.thread.native_id  # the server's event loop thread keeps the process's priority
+    assert loop_tid is not None and os.getpriority(os.PRIO_PROCESS, loop_tid) == base
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread nice values are Linux's")
-def test_thread_nice_value_is_capped_at_the_lowest_priority():
+def test_nicer_thread_at_the_lowest_priority_stays_there_without_error():
     seen: list[int] = []
 
     def run() -> None:

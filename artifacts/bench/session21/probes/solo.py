@@ -1,0 +1,16 @@
+import sys, time, argparse, numpy as np, onnxruntime as ort
+from tools.loadtest import _scenes
+from service.codec import decode_scene, collate
+ns = argparse.Namespace(synthetic=False, data_root='/tmp/val_root', recording='DR_USA_Roundabout_FT/vehicle_tracks_008', num_scenes=32, cache_dir='.cache/scenes', model_dir='artifacts')
+arrs = [decode_scene(p, 0, True, False) for p in _scenes(ns)]
+o = ort.SessionOptions(); o.intra_op_num_threads = 1; o.inter_op_num_threads = 1
+s = ort.InferenceSession('artifacts/refiner.onnx', o, providers=['CPUExecutionProvider'])
+names = [i.name for i in s.get_inputs()]
+feeds = [{k: v for k, v in collate([a]).items() if k in names} for a in arrs]
+for f in feeds: s.run(None, f)
+t_end = time.time() + float(sys.argv[1]); T = []
+while time.time() < t_end:
+    t = time.perf_counter()
+    for f in feeds: s.run(None, f)
+    T.append((time.perf_counter() - t) / len(feeds))
+print(sys.argv[2], 'median ms/scene %.3f n %d' % (1e3 * np.median(T), len(T)))
