@@ -35,7 +35,7 @@ class MLP(nn.Sequential):
 
     def hidden(self, x: Tensor, lead: Tensor | None = None) -> Tensor:
         """(..., dims[0]) -> (..., dims[-2]): every layer but the last Linear, on rows, for a caller that folds
-        that Linear into its own next product (`EdgeBiasSelfAttention.pair_terms`)."""
+        that Linear into its own next product (`EdgeBiasSelfAttention.pair_terms`); lead as in `forward`."""
 
         def run(r: Tensor) -> Tensor:
             for layer in list(self)[:-1]:

@@ -21,13 +21,16 @@ def on_rows(fn: Callable[[Tensor], Tensor], x: Tensor, lead: Tensor | None = Non
     fn must map rows to rows (Linear, LayerNorm, ReLU, MLPs). The same values as fn(x); in an exported graph
     every Linear of fn is then a 2-D MatMul + Add, which the simplifier fuses into one Gemm, where on a rank >= 3
     input the bias is a second pass over the result (8 % of the refiner's time at 64 agents, whose pair MLPs
-    have K x A x A rows). Exported as one Flatten, then Shape, Slice, Concat and Reshape for the leading sizes,
-    which are read as a tensor: Python ints from x.shape can be traced as constants. Needs the TorchScript
-    exporter (the one `model.export` uses). lead: `leading_sizes` of a tensor with x's leading sizes (computed
-    once for several calls); None = x's own.
+    have K x A x A rows). Exported as one Flatten, the leading sizes (Shape and Slice, unless `lead` gives them),
+    a Concat with the output width and a Reshape; the sizes are read as a tensor: Python ints from x.shape can
+    be traced as constants. Needs the TorchScript exporter (the one `model.export` uses). lead: `leading_sizes`
+    of a tensor with x's leading sizes (computed once for several calls); None = x's own. A lead of another rank
+    is a ValueError (the same element count would otherwise reshape silently to the wrong shape).
     """
     if x.dim() <= 2:
         return fn(x)
+    if lead is not None and lead.shape[0] != x.dim() - 1:
+        raise ValueError(f"lead has {lead.shape[0]} sizes for a rank-{x.dim()} input (want {x.dim() - 1})")
     out = fn(x.flatten(0, -2))
     shape = torch.cat([leading_sizes(x) if lead is None else lead, torch._shape_as_tensor(out)[-1:]])
     return torch._reshape_from_tensor(out, shape)

@@ -142,7 +142,7 @@ class SRefiner(nn.Module):
         table = topo.lane_table(lanes, lane_attr, lane_mask, pad)
         rot_y = rot[:, :, None, None]  # (B, A, 1, 1, 2, 2)
         y = rotate_inv(modes - origin[:, :, None, None], rot_y).flatten(-2)  # local frame, (B, A, K, T * 2)
-        enc, tokens = self.traj_enc, leading_sizes(y)  # (B, A, K): every per-trajectory MLP's leading sizes
+        enc, tokens = self.traj_enc, leading_sizes(y)  # (B, A, K): shared by traj_enc, fuse and head
         feat = on_rows(lambda r: enc.after_first(self.pe.linear(r, enc[0])), y, tokens)  # traj_enc(pe(y)), (B, A, K, D)
         if self.context is not None and self.fuse is not None:
             ctx = self.context(hist_xy, hist_mask, pose, agent_mask, table)
@@ -216,7 +216,7 @@ class SRefiner(nn.Module):
         with torch.set_grad_enabled(torch.is_grad_enabled() and not cfg.detach_topology):
             tt, tt_mask, tl = self._geometry(kin, origin, rot, lanes, agent_mask)
         pair = tt.feat if pose_edge is None else pose_edge
-        pairs: Tensor | None = leading_sizes(pair)  # computed once for every pair MLP and projection
+        pairs: Tensor | None = leading_sizes(pair)  # tt_phi's, and with soft topologies the pair projections
         # edge-bias attention folds tt_phi's last Linear into its pair projection (`_attend`)
         tt_edge = self.tt_phi.hidden(pair, pairs) if self._edge_bias else self.tt_phi(pair, pairs)
         if pose_edge is not None:

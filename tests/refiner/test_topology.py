@@ -171,3 +171,16 @@ def test_present_pose_preselection_gives_every_mode_of_an_agent_the_same_lanes()
     assert present.idx.shape == (1, 1, 1, 1) and present.idx.item() == 2 and present.lanes_local.shape[2] == 1
     assert present.feat.shape[:4] == (1, 1, 2, 1) and present.dist.shape == (1, 1, 2, 1)
     assert present.dist[0, 0, 0, 0] != present.dist[0, 0, 1, 0]  # each mode's own distance to the lane
+
+
+def test_lane_table_appends_masked_zero_lanes_and_packs_each_lane_once():
+    points = torch.arange(2 * 2 * 3 * 2, dtype=torch.float32).reshape(2, 2, 3, 2) + 1.0  # (B, L, P, 2), no zeros
+    attr = torch.full((2, 2, 4), 7.0)
+    mask = torch.tensor([[True, False], [True, True]])
+    t = topo.lane_table(points, attr, mask, 3)
+    assert t.points.shape == (2, 5, 3, 2) and t.mask.dtype == torch.bool and t.packed.shape == (2, 5, 2 * 3 + 4 + 1)
+    assert torch.equal(t.points[:, :2], points) and not t.points[:, 2:].any()
+    assert torch.equal(t.mask, torch.tensor([[True, False, False, False, False], [True, True, False, False, False]]))
+    assert torch.equal(t.packed[:, :2, :3], points[..., 0]) and torch.equal(t.packed[:, :2, 3:6], points[..., 1])
+    assert torch.equal(t.packed[:, :2, 6:10], attr) and not t.packed[:, 2:].any()
+    assert torch.equal(t.packed[..., -1] > 0.5, t.mask)  # the flag column is the mask
