@@ -180,7 +180,8 @@ def lane_table(points: Tensor, attr: Tensor, mask: Tensor, pad: int) -> Lanes:
     """points (B, L, P, 2), attr (B, L, C), mask (B, L) -> `Lanes` with `pad` dummy lanes appended."""
 
     flag = mask.unsqueeze(-1).to(attr.dtype)
-    packed = F.pad(torch.cat([points[..., 0], points[..., 1], attr, flag], -1), (0, 0, 0, pad))  # one Pad each
+    packed = F.pad(torch.cat([points[..., 0], points[..., 1], attr, flag], -1), (0, 0, 0, pad))
+    # two Pads in all (points, the packed table); the padded mask is the packed table's flag column
     return Lanes(F.pad(points, (0, 0, 0, 0, 0, pad)), packed[..., -1] > 0.5, packed)
 
 

@@ -22,6 +22,7 @@ from service.server import nicer_thread
 SERVING = health_pb2.HealthCheckResponse.SERVING
 NOT_SERVING = health_pb2.HealthCheckResponse.NOT_SERVING
 REQ = pb.RefineRequest(scenes=[synthetic_scene("q", agents=3)])
+LINUX_ONLY = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread nice values are Linux's")
 
 
 def _ran(model: str = "refiner") -> float:
@@ -280,7 +281,7 @@ def _worker_nice(st) -> list[int]:  # noqa: ANN001
     return [os.getpriority(os.PRIO_PROCESS, t.native_id) for t in threads if t.native_id]
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread nice values are Linux's")
+@LINUX_ONLY
 @pytest.mark.parametrize("delta", [0, 7])
 def test_inference_threads_run_nicer_than_the_event_loop(make_server, delta):
     # the event loop (accept, decode, answer) must not wait for a core behind the inference threads
@@ -295,7 +296,7 @@ def test_inference_threads_run_nicer_than_the_event_loop(make_server, delta):
     assert loop_tid is not None and os.getpriority(os.PRIO_PROCESS, loop_tid) == base
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread nice values are Linux's")
+@LINUX_ONLY
 def test_nicer_thread_at_the_lowest_priority_stays_there_without_error():
     seen: list[int] = []
 
