@@ -1,8 +1,10 @@
 """Batched plane geometry: rotations, agent frames, finite differences (pure functions, ONNX-exportable).
 
-Convention: `rotation(h)` is the (..., 2, 2) counter-clockwise matrix R(h) acting on column vectors.
-A scene-frame point p is expressed in the frame of an agent at origin O with heading h as R(h)^T (p - O),
-which is the paper's row-vector form y^(i) = (y - O_i) [[cos, -sin], [sin, cos]].
+Convention: R(h) is the counter-clockwise rotation acting on column vectors. A scene-frame point p is expressed
+in the frame of an agent at origin O with heading h as R(h)^T (p - O), which is the paper's row-vector form
+y^(i) = (y - O_i) [[cos, -sin], [sin, cos]]. `rotation(h)` holds R(h) as (..., 4) [cos h, -sin h, sin h, -sin h]: every
+use takes its coefficients with one Slice each (`rotate`, `rotate_inv`, `to_frame`, `heading_vector`), where a
+(..., 2, 2) matrix needed a Slice and a Gather per coefficient and a sign product per call in onnxruntime.
 """
 
 from __future__ import annotations
@@ -10,11 +12,24 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+ROTATION_DIM = 4  # last axis of `rotation`: cos, -sin, sin, -sin (R's and R^T's sin terms each one Slice)
+
 
 def rotation(heading: Tensor) -> Tensor:
-    """(...,) radians -> (..., 2, 2) counter-clockwise rotation matrices."""
+    """(...,) radians -> (..., ROTATION_DIM) counter-clockwise rotations R(h) as [cos h, -sin h, sin h, -sin h]."""
     c, s = torch.cos(heading), torch.sin(heading)
-    return torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)
+    return torch.stack([c, -s, s, -s], -1)
+
+
+def rotation_of(direction: Tensor) -> Tensor:
+    """(..., 2) unit vectors (cos, sin) -> (..., ROTATION_DIM) the rotations onto them (`rotation`)."""
+    s = direction[..., 1:]
+    return torch.cat([direction[..., :1], -s, s, -s], -1)
+
+
+def heading_vector(rot: Tensor) -> Tensor:
+    """(..., ROTATION_DIM) -> (..., 2) (cos h, sin h), the unit vector of the heading."""
+    return rot[..., ::2]
 
 
 def heading_of(vec: Tensor) -> Tensor:
@@ -28,32 +43,33 @@ def heading_of(vec: Tensor) -> Tensor:
     return torch.atan2(vec[..., 1], x)
 
 
-def _rotated(vec: Tensor, rot: Tensor, sign: tuple[float, float]) -> Tensor:
-    """vec * cos + swap(vec) * sin * sign: (x, y) -> (c x + sign0 s y, c y + sign1 s x), as whole tensors.
+def _rotated(vec: Tensor, cos: Tensor, signed_sin: Tensor) -> Tensor:
+    """vec * cos + swap(vec) * signed_sin: (x, y) -> (c x + s0 y, c y + s1 x), as whole tensors.
 
     Written without a (..., 2, 2) product + reduction (slow in onnxruntime) and without splitting and
     re-stacking the components (four kernels more per call); the same floating-point operations as
     per-component code."""
-    c, s = rot[..., 0:1, 0], rot[..., 1:2, 0]  # (..., 1) cos, sin
-    return vec * c + vec.flip(-1) * (s * torch.tensor(sign, dtype=vec.dtype, device=vec.device))
+    return vec * cos + vec.flip(-1) * signed_sin
 
 
 def rotate(vec: Tensor, rot: Tensor) -> Tensor:
-    """Apply R to vectors: vec (..., 2), rot (..., 2, 2) broadcastable -> (..., 2)."""
-    return _rotated(vec, rot, (-1.0, 1.0))
+    """Apply R to vectors: vec (..., 2), rot (..., ROTATION_DIM) broadcastable -> (..., 2)."""
+    return _rotated(vec, rot[..., :1], rot[..., 1:3])  # (c x - s y, c y + s x)
 
 
 def rotate_inv(vec: Tensor, rot: Tensor) -> Tensor:
-    """Apply R^T to vectors (scene-frame direction -> frame of R): vec (..., 2), rot (..., 2, 2)."""
-    return _rotated(vec, rot, (1.0, -1.0))
+    """Apply R^T to vectors (scene-frame direction -> frame of R): vec (..., 2), rot (..., ROTATION_DIM)."""
+    return _rotated(vec, rot[..., :1], rot[..., 2:])  # (c x + s y, c y - s x)
 
 
 def to_frame(x: Tensor, y: Tensor, origin: Tensor, rot: Tensor) -> Tensor:
-    """Scene-frame coordinates x, y (...) -> (..., 2) in the frame at origin (..., 2) with rotation rot
-    (..., 2, 2), both broadcastable to x: the floating-point operations of `rotate_inv(p - origin, rot)` on
-    separate components (a broadcast over a trailing axis of 2 is slow in onnxruntime)."""
-    rx, ry = x - origin[..., 0], y - origin[..., 1]
-    c, s = rot[..., 0, 0], rot[..., 1, 0]
+    """Scene-frame coordinates x, y (..., N) of N points per frame -> (..., N, 2) in the frame at origin (..., 2)
+    with rotation rot (..., ROTATION_DIM), whose leading axes broadcast to x's: the floating-point operations of
+    `rotate_inv(p - origin, rot)` on separate components (a broadcast over a trailing axis of 2 is slow in
+    onnxruntime). Each frame quantity is cut with one Split or Slice, keeping its last axis as the points'."""
+    ox, oy = origin.split(1, -1)  # (..., 1) each
+    rx, ry = x - ox, y - oy
+    c, s = rot[..., :1], rot[..., 2:3]
     return torch.stack([rx * c + ry * s, ry * c - rx * s], -1)
 
 

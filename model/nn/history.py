@@ -26,7 +26,7 @@ class HistoryEncoder(nn.Module):
     def forward(self, hist_xy: Tensor, hist_mask: Tensor, pose: Tensor) -> Tensor:
         """hist_xy (B, A, H, 2) scene frame, hist_mask (B, A, H) bool, pose (B, A, 3) -> (B, A, D)."""
         m = hist_mask.unsqueeze(-1).to(hist_xy.dtype)
-        rot = rotation(pose[..., 2])[:, :, None]  # (B, A, 1, 2, 2)
+        rot = rotation(pose[..., 2])[:, :, None]  # (B, A, 1, ROTATION_DIM)
         local = rotate_inv(hist_xy - pose[:, :, None, :2], rot) * m
         vel = (local[:, :, 1:] - local[:, :, :-1]) / io_spec.DT * m[:, :, 1:] * m[:, :, :-1]
         vel = torch.cat([vel[:, :, :1] * 0, vel], dim=2)

@@ -66,7 +66,7 @@ class SceneContext(nn.Module):
         x = self.agents(x, x.unsqueeze(1) + edge, near)  # keys: h_j + phi(pose of j in frame i)
         idx = topo.preselect_lanes(origin[:, :, None, None], lanes.points, lanes.mask, self.lane_topk, 1)
         sel = topo.select_lanes(lanes, idx)  # (B, A, 1, M, ...)
-        local = to_frame(sel.x[:, :, 0], sel.y[:, :, 0], origin[:, :, None, None], rot[:, :, None, None])
+        local = to_frame(sel.x[:, :, 0], sel.y[:, :, 0], origin[:, :, None], rot[:, :, None])  # (B, A, M, P, 2)
         lane_dist = safe_norm(local).amin(-1)  # (B, A, M) nearest lane point, metres
         valid = sel.valid[:, :, 0] & (lane_dist <= self.lane_radius)
         kv = self.lane_enc(torch.cat([local.flatten(-2), sel.attr[:, :, 0]], -1))

@@ -25,7 +25,7 @@ from torch import Tensor, nn
 
 from model.nn.attention import EdgeBiasSelfAttention, NeighbourAttention
 from model.nn.embedding import MLP, FourierEmbedding
-from model.nn.geometry import rotate, rotate_inv, rotation, safe_norm
+from model.nn.geometry import rotate, rotate_inv, rotation, rotation_of, safe_norm
 from model.nn.rows import leading_sizes, on_rows
 from model.refiner import topology as topo
 from model.refiner.config import RefinerConfig, refiner_config_from_dict
@@ -140,7 +140,7 @@ class SRefiner(nn.Module):
         origin, rot = pose[..., :2], rotation(pose[..., 2])
         pad = max(cfg.lane_topk, cfg.context_lanes if cfg.context else 0)
         table = topo.lane_table(lanes, lane_attr, lane_mask, pad)
-        rot_y = rot[:, :, None, None]  # (B, A, 1, 1, 2, 2)
+        rot_y = rot[:, :, None, None]  # (B, A, 1, 1, ROTATION_DIM)
         y = rotate_inv(modes - origin[:, :, None, None], rot_y).flatten(-2)  # local frame, (B, A, K, T * 2)
         enc, tokens = self.traj_enc, leading_sizes(y)  # (B, A, K): shared by traj_enc, fuse and head
         feat = on_rows(lambda r: enc.after_first(self.pe.linear(r, enc[0])), y, tokens)  # traj_enc(pe(y)), (B, A, K, D)
@@ -181,7 +181,7 @@ class SRefiner(nn.Module):
                     seg_scales.append(self.scale_head(token))
             step = _joined(deltas)  # (B, A, K, T * 2)
             if path is not None:  # (along, across) of each step's direction -> agent frame
-                step = rotate(step.unflatten(-1, (cfg.fut_steps, 2)), path.unsqueeze(-1)).flatten(-2)
+                step = rotate(step.unflatten(-1, (cfg.fut_steps, 2)), rotation_of(path)).flatten(-2)
             y = y + step
             if not final_only or it == cfg.iters - 1:
                 outs.append(scene_frame(y))

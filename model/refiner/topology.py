@@ -17,7 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from model.nn.geometry import rotate_inv, soft_direction, to_frame, velocity_acceleration
+from model.nn.geometry import heading_vector, rotate_inv, soft_direction, to_frame, velocity_acceleration
 from model.nn.select import smallest_k
 
 TT_FEATURES: int = 11  # v_i, v_j, a_i, a_j (2 each), d_ij, (cos, sin) theta_ij
@@ -78,7 +78,7 @@ def traj_traj(kin: Tensor, rot: Tensor) -> TrajTrajTopology:
 
     Args:
         kin: (B, A, K, T, 6) scene-frame positions, velocities, accelerations (`kinematics`).
-        rot: (B, A, 2, 2) R(theta_i).
+        rot: (B, A, ROTATION_DIM) R(theta_i) (`model.nn.geometry.rotation`).
 
     Returns:
         sigma(i <- j) = [v_i, v_j, a_i, a_j at t_ij, d_ij, cos/sin theta_ij], all in frame i, where
@@ -120,9 +120,9 @@ def braid_mask(traj: Tensor, eps: float) -> Tensor:
 
 
 def relative_pose(origin: Tensor, rot: Tensor) -> Tensor:
-    """Present pose of agent j in frame i: (B, A, 2), (B, A, 2, 2) -> (B, A, A, POSE_FEATURES)."""
+    """Present pose of agent j in frame i: (B, A, 2), (B, A, ROTATION_DIM) -> (B, A, A, POSE_FEATURES)."""
     pos = rotate_inv(origin.unsqueeze(1) - origin.unsqueeze(2), rot.unsqueeze(2))  # (B, i, j, 2)
-    heading_j = rot[..., 0].unsqueeze(1)  # (B, 1, j, 2): (cos, sin) theta_j
+    heading_j = heading_vector(rot).unsqueeze(1)  # (B, 1, j, 2): (cos, sin) theta_j
     rel = rotate_inv(heading_j, rot.unsqueeze(2))  # (cos, sin) of theta_j - theta_i
     return torch.cat([pos, rel], -1)
 
@@ -142,11 +142,12 @@ def preselect_lanes(traj: Tensor, lanes: Tensor, lane_mask: Tensor, k: int, stri
     p_idx = torch.tensor(sorted({0, points // 2, points - 1}), device=traj.device)
     w = traj.index_select(-2, t_idx).flatten(1, 3)  # (B, A*K*Ts, 2)
     p = lanes.index_select(-2, p_idx)  # (B, L, Ps, 2)
-    pf = p.flatten(1, 2)  # (B, L*Ps, 2)
+    px, py = p.flatten(1, 2).transpose(1, 2).split(1, 1)  # (B, 1, L*Ps) each
+    wx, wy = w.split(1, -1)  # (B, A*K*Ts, 1) each: one Split, where indexing and unsqueezing took five kernels
     # Exact (no |a|^2 + |b|^2 - 2ab cancellation, so ties resolve identically); x and y apart because a
     # broadcast over a trailing axis of 2 is slow in onnxruntime.
-    dx = w[..., 0].unsqueeze(2) - pf[..., 0].unsqueeze(1)  # (B, A*K*Ts, L*Ps)
-    dy = w[..., 1].unsqueeze(2) - pf[..., 1].unsqueeze(1)
+    dx = wx - px  # (B, A*K*Ts, L*Ps)
+    dy = wy - py
     d2 = dx * dx + dy * dy
     d2 = d2.unflatten(2, (-1, p.shape[2])).amin(-1)  # (B, A*K*Ts, L); -1 keeps A, L dynamic in ONNX
     d2 = d2.unflatten(1, (-1, traj.shape[2], t_idx.shape[0])).amin(3)  # (B, A, K, L)
@@ -256,7 +257,7 @@ def traj_lane(
 
     Args:
         kin: (B, A, K, T, 6) scene-frame positions, velocities, accelerations (`kinematics`);
-        origin (B, A, 2); rot (B, A, 2, 2); lanes: the scene's `lane_table`; k lanes per trajectory,
+        origin (B, A, 2); rot (B, A, ROTATION_DIM); lanes: the scene's `lane_table`; k lanes per trajectory,
         pre-selected on every `stride`-th waypoint (0: from the present position, once per agent, so the gathered
         lanes and their points in frame i are (B, A, 1, M, ...)); search_stride: `closest_steps`.
 
@@ -279,10 +280,10 @@ def traj_lane(
     onehot_s = _onehot(torch.argmin(dist, -1), dist.shape[-1], dist)  # first segment wins ties
     d = (dist * onehot_s).sum(-1)
     to_lane = torch.stack([(cx * onehot_s).sum(-1), (cy * onehot_s).sum(-1)], -1) - at[..., :2]  # (B, A, K, M, 2)
-    rot_i = rot[:, :, None, None, None]  # (B, A, 1, 1, 1, 2, 2)
+    rot_i = rot[:, :, None, None, None]  # (B, A, 1, 1, 1, ROTATION_DIM)
     motion = at[..., 2:].unflatten(-1, (2, 2))  # v_i, a_i (B, A, K, M, 2, 2)
     local = rotate_inv(torch.cat([motion, to_lane.unsqueeze(-2)], -2), rot_i)  # one rotation
     theta = soft_direction(local[..., 2, :], DIRECTION_SCALE)
     feat = torch.cat([local[..., :2, :].flatten(-2), d.unsqueeze(-1), theta], -1)
-    lanes_local = to_frame(lx, ly, origin[:, :, None, None, None], rot[:, :, None, None, None])  # (B, A, K', M, P, 2)
+    lanes_local = to_frame(lx, ly, origin[:, :, None, None], rot[:, :, None, None])  # (B, A, K', M, P, 2)
     return TrajLaneTopology(idx, feat, d, lanes_local, chosen.attr, chosen.valid)

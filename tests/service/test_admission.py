@@ -258,7 +258,8 @@ def test_a_burst_on_an_idle_server_is_queued_not_shed(make_server):
     srv = make_server(max_batch_scenes=1, max_queue_wait_ms=400.0, overload_queue_wait_ms=50.0)
     srv.slow_down("refiner", 0.02)
     req = pb.RefineRequest(scenes=[synthetic_scene("b", agents=3)])
-    srv.stub.Refine(req, timeout=10)  # the cost model learns ~20 ms per batch
+    for _ in range(5):  # the cost model learns ~20 ms per batch (a slow first run of this shape weighs 0.7^4 after 5)
+        srv.stub.Refine(req, timeout=10)
     time.sleep(1.1)  # an idle window
     before = [metric("srefiner_rejections_total", reason=r) for r in ("busy", "overload")]
     burst = [srv.stub.Refine.future(req, timeout=10) for _ in range(10)]

@@ -1,0 +1,52 @@
+"""The (..., ROTATION_DIM) rotation layout against the 2 x 2 matrix it stands for, hand-computed cases."""
+
+import math
+
+import torch
+
+from model.nn.geometry import (
+    ROTATION_DIM,
+    heading_vector,
+    rotate,
+    rotate_inv,
+    rotation,
+    rotation_of,
+    to_frame,
+)
+
+
+def _matrix(h: torch.Tensor) -> torch.Tensor:
+    """(...,) -> (..., 2, 2) R(h), counter-clockwise, on column vectors."""
+    c, s = torch.cos(h), torch.sin(h)
+    return torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)
+
+
+def test_quarter_turns_by_hand() -> None:
+    r = rotation(torch.tensor(math.pi / 2, dtype=torch.float64))
+    assert r.shape == (ROTATION_DIM,)
+    x = torch.tensor([1.0, 0.0], dtype=torch.float64)
+    assert torch.allclose(rotate(x, r), torch.tensor([0.0, 1.0], dtype=torch.float64), atol=1e-15)  # +x -> +y
+    assert torch.allclose(rotate_inv(x, r), torch.tensor([0.0, -1.0], dtype=torch.float64), atol=1e-15)
+    assert torch.allclose(heading_vector(r), torch.tensor([0.0, 1.0], dtype=torch.float64), atol=1e-15)
+
+
+def test_rotate_and_inverse_match_the_matrix_and_undo_each_other() -> None:
+    g = torch.Generator().manual_seed(0)
+    h = torch.rand(5, 3, generator=g, dtype=torch.float64) * 8.0 - 4.0
+    v = torch.randn(5, 3, 2, generator=g, dtype=torch.float64) * 30.0
+    m, r = _matrix(h), rotation(h)
+    assert torch.allclose(rotate(v, r), (m @ v.unsqueeze(-1))[..., 0], atol=1e-12)
+    assert torch.allclose(rotate_inv(v, r), (m.transpose(-1, -2) @ v.unsqueeze(-1))[..., 0], atol=1e-12)
+    assert torch.allclose(rotate_inv(rotate(v, r), r), v, atol=1e-12)
+    assert torch.allclose(rotation_of(heading_vector(r)), r)  # the same layout from a unit vector
+
+
+def test_to_frame_is_rotate_inv_of_the_offset_for_every_point() -> None:
+    g = torch.Generator().manual_seed(1)
+    h = torch.rand(2, 4, generator=g) * 6.0
+    origin = torch.randn(2, 4, 2, generator=g) * 50.0
+    pts = torch.randn(2, 4, 7, 2, generator=g) * 50.0  # 7 points per frame
+    local = to_frame(pts[..., 0], pts[..., 1], origin, rotation(h))  # frames (2, 4), their points on the last axis
+    want = rotate_inv(pts - origin[:, :, None], rotation(h)[:, :, None])
+    assert local.shape == (2, 4, 7, 2)
+    assert torch.equal(local, want)  # the same floating-point operations
