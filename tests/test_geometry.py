@@ -2,6 +2,7 @@
 
 import math
 
+import pytest
 import torch
 
 from model.nn.geometry import (
@@ -38,7 +39,7 @@ def test_rotate_and_inverse_match_the_matrix_and_undo_each_other() -> None:
     assert torch.allclose(rotate(v, r), (m @ v.unsqueeze(-1))[..., 0], atol=1e-12)
     assert torch.allclose(rotate_inv(v, r), (m.transpose(-1, -2) @ v.unsqueeze(-1))[..., 0], atol=1e-12)
     assert torch.allclose(rotate_inv(rotate(v, r), r), v, atol=1e-12)
-    assert torch.allclose(rotation_of(heading_vector(r)), r)  # the same layout from a unit vector
+    assert torch.equal(rotation_of(heading_vector(r)), r)  # the same layout from a unit vector
 
 
 def test_to_frame_is_rotate_inv_of_the_offset_for_every_point() -> None:
@@ -50,3 +51,10 @@ def test_to_frame_is_rotate_inv_of_the_offset_for_every_point() -> None:
     want = rotate_inv(pts - origin[:, :, None], rotation(h)[:, :, None])
     assert local.shape == (2, 4, 7, 2)
     assert torch.equal(local, want)  # the same floating-point operations
+
+
+def test_to_frame_refuses_frames_of_another_rank() -> None:
+    """origin with an extra axis (the (..., 2, 2) era's convention) would broadcast to an outer product silently."""
+    x = torch.zeros(2, 4, 7)
+    with pytest.raises(ValueError, match="same number of axes"):
+        to_frame(x, x, torch.zeros(2, 4, 1, 2), rotation(torch.zeros(2, 4, 1)))

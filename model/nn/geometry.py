@@ -2,7 +2,8 @@
 
 Convention: R(h) is the counter-clockwise rotation acting on column vectors. A scene-frame point p is expressed
 in the frame of an agent at origin O with heading h as R(h)^T (p - O), which is the paper's row-vector form
-y^(i) = (y - O_i) [[cos, -sin], [sin, cos]]. `rotation(h)` holds R(h) as (..., 4) [cos h, -sin h, sin h, -sin h]: every
+y^(i) = (y - O_i) [[cos, -sin], [sin, cos]]. `rotation(h)` holds R(h) as (..., 4) [cos h, -sin h, sin h, -sin h] (not R
+flattened: the fourth entry is -sin so that R^T's sin terms are one Slice too; never reshape it to 2 x 2): every
 use takes its coefficients with one Slice each (`rotate`, `rotate_inv`, `to_frame`, `heading_vector`), where a
 (..., 2, 2) matrix needed a Slice and a Gather per coefficient and a sign product per call in onnxruntime.
 """
@@ -67,6 +68,9 @@ def to_frame(x: Tensor, y: Tensor, origin: Tensor, rot: Tensor) -> Tensor:
     with rotation rot (..., ROTATION_DIM), whose leading axes broadcast to x's: the floating-point operations of
     `rotate_inv(p - origin, rot)` on separate components (a broadcast over a trailing axis of 2 is slow in
     onnxruntime). Each frame quantity is cut with one Split or Slice, keeping its last axis as the points'."""
+    if not origin.dim() == rot.dim() == x.dim():  # an extra frame axis would broadcast to an outer product
+        dims = f"{x.dim()}, {origin.dim()}, {rot.dim()}"
+        raise ValueError(f"to_frame: x, origin and rot need the same number of axes, got {dims}")
     ox, oy = origin.split(1, -1)  # (..., 1) each
     rx, ry = x - ox, y - oy
     c, s = rot[..., :1], rot[..., 2:3]

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from model.nn.embedding import MLP, FourierEmbedding
-from model.nn.geometry import rotate, rotation
+from model.nn.geometry import rotate, rotate_inv, rotation
 from model.refiner.config import TOPOLOGIES, RefinerConfig
 from model.refiner.loss import refinement_loss
 from model.refiner.network import PATH_FRAME_BIAS_M, SRefiner, path_frame
@@ -375,6 +375,25 @@ def test_deltas_in_the_path_frame_keep_padding_invariance_and_equivariance(real_
     assert (out - same_weights)[:, m].abs().amax() > 1e-4  # the same network, its deltas turned per step
     with pytest.raises(ValueError, match="delta_frame must be one of"):
         RefinerConfig(delta_frame="lane")
+
+
+def test_path_frame_deltas_move_each_step_along_its_direction_of_travel(real_inputs):
+    """A head that outputs (along, across) = (1 m, 0) for every step moves each waypoint 1 m along path_frame of the
+    input modes, in the scene frame: fails if the per-step rotation (`rotation_of`) turns the other way."""
+    model = _model("full_static", context=True, tt_attention="edge_bias", delta_frame="path", iters=1)
+    piece = model.head[-1].bias.shape[0]
+    with torch.no_grad():
+        model.head[-1].weight.zero_()
+        model.head[-1].bias.copy_(torch.tensor([1.0, 0.0]).repeat(piece // 2))
+        out = model(*model_args(real_inputs))[0]
+    x = real_inputs
+    rot = rotation(x["pose"][..., 2])[:, :, None, None]
+    local = rotate_inv(x["modes"] - x["pose"][:, :, None, None, :2], rot)
+    direction = path_frame(local.flatten(-2))  # (B, A, K, T, 2) agent frame
+    want = rotate(direction, rot)  # unit steps along the travel direction, scene frame
+    m = x["agent_mask"]
+    assert direction[m][..., 1].abs().amax() > 0.1  # the modes turn away from the heading: a sign error would show
+    torch.testing.assert_close((out - x["modes"])[m], want[m], atol=1e-4, rtol=0)
 
 
 @pytest.mark.parametrize("tt_attention", ["edge_keys", "edge_bias"])

@@ -40,7 +40,7 @@ def _crossing():
         traj[None, :, None],
         origin[None],
         rotation(heading)[None],
-    )  # (1, A, 1, T, 2), (1, A, 2), (1, A, 2, 2)
+    )  # (1, A, 1, T, 2), (1, A, 2), (1, A, ROTATION_DIM)
 
 
 def test_velocity_acceleration_prepends_present():
