@@ -33,7 +33,7 @@ OPSET = 17
 # Semantic version of each shipped model: major = tensor contract (model/io_spec.py), minor = a retrained or
 # re-architected network, patch = the same weights re-exported. The version string adds the training data
 # and the export date as semver build metadata, e.g. "1.0.0+interaction-train.20261216".
-MODEL_SEMVER = {"baseline": "1.0.3", "refiner": "0.10.3"}
+MODEL_SEMVER = {"baseline": "1.0.3", "refiner": "0.10.4"}
 
 
 def example_inputs(

@@ -7,9 +7,12 @@ import torch
 
 from model.nn.geometry import (
     ROTATION_DIM,
+    from_frame,
     heading_vector,
     rotate,
     rotate_inv,
+    rotate_inv_parts,
+    rotate_parts,
     rotation,
     rotation_of,
     to_frame,
@@ -58,3 +61,19 @@ def test_to_frame_refuses_frames_of_another_rank() -> None:
     x = torch.zeros(2, 4, 7)
     with pytest.raises(ValueError, match="same number of axes"):
         to_frame(x, x, torch.zeros(2, 4, 1, 2), rotation(torch.zeros(2, 4, 1)))
+
+
+def test_component_rotations_are_the_whole_vector_ones_bit_for_bit() -> None:
+    g = torch.Generator().manual_seed(2)
+    h = torch.rand(3, 5, generator=g) * 6.0
+    origin = torch.randn(3, 5, 2, generator=g) * 80.0
+    pts = torch.randn(3, 5, 9, 2, generator=g) * 80.0
+    r = rotation(h)  # (3, 5, ROTATION_DIM): one frame for the 9 points of each component tensor (3, 5, 9)
+    rv = r[:, :, None]  # the same for the whole (3, 5, 9, 2) vectors
+    x, y = pts[..., 0], pts[..., 1]
+    assert torch.equal(torch.stack(rotate_parts(x, y, r), -1), rotate(pts, rv))
+    assert torch.equal(torch.stack(rotate_inv_parts(x, y, r), -1), rotate_inv(pts, rv))
+    back = from_frame(x, y, origin, r)
+    assert torch.equal(back, rotate(pts, rv) + origin[:, :, None])  # what the refiner's outputs were computed as
+    there = to_frame(back[..., 0], back[..., 1], origin, r)
+    assert torch.allclose(there, pts, atol=1e-3)  # float32 round trip at ~100 m

@@ -5,7 +5,8 @@ in the frame of an agent at origin O with heading h as R(h)^T (p - O), which is 
 y^(i) = (y - O_i) [[cos, -sin], [sin, cos]]. `rotation(h)` holds R(h) as (..., 4) [cos h, -sin h, sin h, -sin h] (not R
 flattened: the fourth entry is -sin so that R^T's sin terms are one Slice too; never reshape it to 2 x 2): every
 use takes its coefficients with one Slice each (`rotate`, `rotate_inv`, `to_frame`, `heading_vector`), where a
-(..., 2, 2) matrix needed a Slice and a Gather per coefficient and a sign product per call in onnxruntime.
+(..., 2, 2) matrix needed a Slice and a Gather per coefficient and a sign product per call in onnxruntime. Large
+tensors are rotated on separate x and y components (`rotate_parts`, `to_frame`, `from_frame`), small ones whole.
 """
 
 from __future__ import annotations
@@ -63,18 +64,44 @@ def rotate_inv(vec: Tensor, rot: Tensor) -> Tensor:
     return _rotated(vec, rot[..., :1], rot[..., 2:])  # (c x + s y, c y - s x)
 
 
-def to_frame(x: Tensor, y: Tensor, origin: Tensor, rot: Tensor) -> Tensor:
-    """Scene-frame coordinates x, y (..., N) of N points per frame -> (..., N, 2) in the frame at origin (..., 2)
-    with rotation rot (..., ROTATION_DIM), whose leading axes broadcast to x's: the floating-point operations of
-    `rotate_inv(p - origin, rot)` on separate components (a broadcast over a trailing axis of 2 is slow in
-    onnxruntime). Each frame quantity is cut with one Split or Slice, keeping its last axis as the points'."""
+def rotate_parts(x: Tensor, y: Tensor, rot: Tensor) -> tuple[Tensor, Tensor]:
+    """`rotate` on separate components x, y (..., N), rot (..., ROTATION_DIM) with leading axes that broadcast to
+    theirs: (c x - s y, c y + s x), the same floating-point operations. For large tensors: a broadcast whose operand
+    varies along a trailing axis of 2 (the sin terms of `rotate`) runs per pair of elements in onnxruntime, ~10x
+    slower per element than these, whose operands are constant along the points."""
+    c, s = rot[..., :1], rot[..., 2:3]
+    return x * c - y * s, y * c + x * s
+
+
+def rotate_inv_parts(x: Tensor, y: Tensor, rot: Tensor) -> tuple[Tensor, Tensor]:
+    """`rotate_inv` on separate components (`rotate_parts`): (c x + s y, c y - s x)."""
+    c, s = rot[..., :1], rot[..., 2:3]
+    return x * c + y * s, y * c - x * s
+
+
+def _origin_parts(x: Tensor, origin: Tensor, rot: Tensor) -> tuple[Tensor, Tensor]:
+    """origin (..., 2) cut into (..., 1) x and y, after checking that x, origin and rot have the same rank."""
     if not origin.dim() == rot.dim() == x.dim():  # an extra frame axis would broadcast to an outer product
         dims = f"{x.dim()}, {origin.dim()}, {rot.dim()}"
-        raise ValueError(f"to_frame: x, origin and rot need the same number of axes, got {dims}")
-    ox, oy = origin.split(1, -1)  # (..., 1) each
-    rx, ry = x - ox, y - oy
-    c, s = rot[..., :1], rot[..., 2:3]
-    return torch.stack([rx * c + ry * s, ry * c - rx * s], -1)
+        raise ValueError(f"frame of points: x, origin and rot need the same number of axes, got {dims}")
+    ox, oy = origin.split(1, -1)  # one Split
+    return ox, oy
+
+
+def to_frame(x: Tensor, y: Tensor, origin: Tensor, rot: Tensor) -> Tensor:
+    """Scene-frame coordinates x, y (..., N) of N points per frame -> (..., N, 2) in the frame at origin (..., 2)
+    with rotation rot (..., ROTATION_DIM), whose leading axes broadcast to x's: `rotate_inv(p - origin, rot)`'s
+    floating-point operations on separate components (`rotate_parts`)."""
+    ox, oy = _origin_parts(x, origin, rot)
+    return torch.stack(rotate_inv_parts(x - ox, y - oy, rot), -1)
+
+
+def from_frame(x: Tensor, y: Tensor, origin: Tensor, rot: Tensor) -> Tensor:
+    """Inverse of `to_frame`: frame coordinates x, y (..., N) -> (..., N, 2) scene frame, `rotate(p, rot) + origin`'s
+    floating-point operations on separate components."""
+    ox, oy = _origin_parts(x, origin, rot)
+    rx, ry = rotate_parts(x, y, rot)
+    return torch.stack([rx + ox, ry + oy], -1)
 
 
 def safe_norm(vec: Tensor, eps: float = 1e-12) -> Tensor:

@@ -25,7 +25,7 @@ from torch import Tensor, nn
 
 from model.nn.attention import EdgeBiasSelfAttention, NeighbourAttention
 from model.nn.embedding import MLP, FourierEmbedding
-from model.nn.geometry import rotate, rotate_inv, rotation, rotation_of, safe_norm
+from model.nn.geometry import from_frame, rotate, rotation, rotation_of, safe_norm, to_frame
 from model.nn.rows import leading_sizes, on_rows
 from model.refiner import topology as topo
 from model.refiner.config import RefinerConfig, refiner_config_from_dict
@@ -140,8 +140,8 @@ class SRefiner(nn.Module):
         origin, rot = pose[..., :2], rotation(pose[..., 2])
         pad = max(cfg.lane_topk, cfg.context_lanes if cfg.context else 0)
         table = topo.lane_table(lanes, lane_attr, lane_mask, pad)
-        rot_y = rot[:, :, None, None]  # (B, A, 1, 1, ROTATION_DIM)
-        y = rotate_inv(modes - origin[:, :, None, None], rot_y).flatten(-2)  # local frame, (B, A, K, T * 2)
+        frame = origin[:, :, None], rot[:, :, None]  # (B, A, 1, 2), (B, A, 1, ROTATION_DIM): one per agent, all modes
+        y = to_frame(modes[..., 0], modes[..., 1], *frame).flatten(-2)  # local frame, (B, A, K, T * 2)
         enc, tokens = self.traj_enc, leading_sizes(y)  # (B, A, K): shared by traj_enc, fuse and head
         feat = on_rows(lambda r: enc.after_first(self.pe.linear(r, enc[0])), y, tokens)  # traj_enc(pe(y)), (B, A, K, D)
         if self.context is not None and self.fuse is not None:
@@ -158,7 +158,7 @@ class SRefiner(nn.Module):
             raise ValueError("with_scale needs a network built with scale_head=true")
 
         def scene_frame(y_local: Tensor) -> Tensor:
-            return rotate(y_local.unflatten(-1, (cfg.fut_steps, 2)), rot_y) + origin[:, :, None, None]
+            return from_frame(y_local[..., 0::2], y_local[..., 1::2], *frame)  # (x, y) pairs -> (B, A, K, T, 2)
 
         segs = cfg.segments
         path = path_frame(y) if cfg.delta_frame == "path" else None  # (B, A, K, T, 2), from Y0, fixed

@@ -17,7 +17,14 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from model.nn.geometry import heading_vector, rotate_inv, soft_direction, to_frame, velocity_acceleration
+from model.nn.geometry import (
+    heading_vector,
+    rotate_inv,
+    rotate_inv_parts,
+    soft_direction,
+    to_frame,
+    velocity_acceleration,
+)
 from model.nn.select import smallest_k
 
 TT_FEATURES: int = 11  # v_i, v_j, a_i, a_j (2 each), d_ij, (cos, sin) theta_ij
@@ -73,6 +80,12 @@ def _at_step(onehot: Tensor, x: Tensor) -> Tensor:
     return torch.matmul(onehot, x)
 
 
+# channels of [i's kinematics, j's kinematics] (`kinematics` order, twice) holding v_i, v_j, a_i, a_j: x, then y
+_TT_MOTION = (2, 8, 4, 10, 3, 9, 5, 11)
+# [x of (v_i, v_j, a_i, a_j, P), y of the same] -> the five as (x, y) pairs
+_TT_INTERLEAVE = (0, 5, 1, 6, 2, 7, 3, 8, 4, 9)
+
+
 def traj_traj(kin: Tensor, rot: Tensor) -> TrajTrajTopology:
     """Soft-braid topology between trajectories of the same mode.
 
@@ -93,13 +106,18 @@ def traj_traj(kin: Tensor, rot: Tensor) -> TrajTrajTopology:
     dist_t = torch.sqrt(torch.clamp_min(dx * dx + dy * dy, 1e-12))  # safe_norm, per component
     d = dist_t.amin(-1)  # (B, K, A, A)
     onehot = _onehot(torch.argmin(dist_t, -1), dist_t.shape[-1], dist_t)  # (B, K, i, j, T), first index on ties
-    at_i = _at_step(onehot, k).unflatten(-1, (3, 2))  # (B, K, i, j, 3, 2): i's position, v, a at t_ij
+    at_i = _at_step(onehot, k)  # (B, K, i, j, 6): i's x, y, v_x, v_y, a_x, a_y at t_ij
     at_j = at_i.transpose(2, 3)  # agent j's, at t_ji = t_ij
-    motion = torch.stack([at_i[..., 1:, :], at_j[..., 1:, :]], -2).flatten(-3, -2)  # v_i, v_j, a_i, a_j
-    delta = at_j[..., :1, :] - at_i[..., :1, :]  # P_ji - P_ij, scene frame, (B, K, i, j, 1, 2)
-    local = rotate_inv(torch.cat([motion, delta], -2), rot[:, None, :, None, None])  # one rotation, frame i
-    theta = soft_direction(local[..., 4, :], DIRECTION_SCALE)
-    return TrajTrajTopology(torch.cat([local[..., :4, :].flatten(-2), d.unsqueeze(-1), theta], -1), d)
+    both = torch.cat([at_i, at_j], -1)  # (B, K, i, j, 12)
+    channels = torch.tensor(_TT_MOTION, device=kin.device)
+    mx, my = both.index_select(-1, channels).split(4, -1)  # [v_i, v_j, a_i, a_j]: x components, then y
+    px, py = (at_j[..., :2] - at_i[..., :2]).split(1, -1)  # P_ji - P_ij, scene frame
+    # one rotation into frame i, on separate components (`rotate_inv_parts`): (B, K, i, j, 5) each
+    lx, ly = rotate_inv_parts(torch.cat([mx, px], -1), torch.cat([my, py], -1), rot[:, None, :, None])
+    pairs = torch.tensor(_TT_INTERLEAVE, device=kin.device)
+    local = torch.cat([lx, ly], -1).index_select(-1, pairs)  # v_i, v_j, a_i, a_j, P as (x, y) pairs
+    theta = soft_direction(local[..., 8:], DIRECTION_SCALE)
+    return TrajTrajTopology(torch.cat([local[..., :8], d.unsqueeze(-1), theta], -1), d)
 
 
 def braid_mask(traj: Tensor, eps: float) -> Tensor:
