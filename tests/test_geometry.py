@@ -77,3 +77,11 @@ def test_component_rotations_are_the_whole_vector_ones_bit_for_bit() -> None:
     assert torch.equal(back, rotate(pts, rv) + origin[:, :, None])  # what the refiner's outputs were computed as
     there = to_frame(back[..., 0], back[..., 1], origin, r)
     assert torch.allclose(there, pts, atol=1e-3)  # float32 round trip at ~100 m
+
+
+def test_component_rotations_and_from_frame_refuse_rotations_of_another_rank() -> None:
+    x = torch.zeros(3, 3)
+    with pytest.raises(ValueError, match="rank of x"):
+        rotate_parts(x, x, rotation(torch.zeros(3, 3)))  # one rotation per point would broadcast to (3, 3, 3)
+    with pytest.raises(ValueError, match="same number of axes"):
+        from_frame(x, x, torch.zeros(3, 1, 2), rotation(torch.zeros(3)))

@@ -4,9 +4,10 @@ Convention: R(h) is the counter-clockwise rotation acting on column vectors. A s
 in the frame of an agent at origin O with heading h as R(h)^T (p - O), which is the paper's row-vector form
 y^(i) = (y - O_i) [[cos, -sin], [sin, cos]]. `rotation(h)` holds R(h) as (..., 4) [cos h, -sin h, sin h, -sin h] (not R
 flattened: the fourth entry is -sin so that R^T's sin terms are one Slice too; never reshape it to 2 x 2): every
-use takes its coefficients with one Slice each (`rotate`, `rotate_inv`, `to_frame`, `heading_vector`), where a
-(..., 2, 2) matrix needed a Slice and a Gather per coefficient and a sign product per call in onnxruntime. Large
-tensors are rotated on separate x and y components (`rotate_parts`, `to_frame`, `from_frame`), small ones whole.
+use takes its coefficients with one Slice each (`rotate`, `rotate_inv`, `rotate_parts`, `rotate_inv_parts`,
+`heading_vector`), where a (..., 2, 2) matrix needed a Slice and a Gather per coefficient and a sign product per call
+in onnxruntime. Large tensors are rotated on separate x and y components (`rotate_parts`, `rotate_inv_parts`, and
+`to_frame` / `from_frame` with an origin), small ones whole (`rotate`, `rotate_inv`).
 """
 
 from __future__ import annotations
@@ -64,19 +65,27 @@ def rotate_inv(vec: Tensor, rot: Tensor) -> Tensor:
     return _rotated(vec, rot[..., :1], rot[..., 2:])  # (c x + s y, c y - s x)
 
 
+def _rotated_parts(x: Tensor, y: Tensor, rot: Tensor, sin_at: int) -> tuple[Tensor, Tensor]:
+    """(x c + y s0, y c + x s1) with (s0, s1) = rot[..., sin_at], rot[..., sin_at + 1]: `_rotated` on separate
+    components, the signs taken from the layout as there. rot must have x's rank (its last axis standing for x's
+    points): one rotation per row of points, never an outer product of the two."""
+    if rot.dim() != x.dim():
+        raise ValueError(f"rotation of points: rot needs the rank of x ({x.dim()}), got {rot.dim()}")
+    c, s0, s1 = rot[..., :1], rot[..., sin_at : sin_at + 1], rot[..., sin_at + 1 : sin_at + 2]
+    return x * c + y * s0, y * c + x * s1
+
+
 def rotate_parts(x: Tensor, y: Tensor, rot: Tensor) -> tuple[Tensor, Tensor]:
-    """`rotate` on separate components x, y (..., N), rot (..., ROTATION_DIM) with leading axes that broadcast to
-    theirs: (c x - s y, c y + s x), the same floating-point operations. For large tensors: a broadcast whose operand
-    varies along a trailing axis of 2 (the sin terms of `rotate`) runs per pair of elements in onnxruntime, ~10x
-    slower per element than these, whose operands are constant along the points."""
-    c, s = rot[..., :1], rot[..., 2:3]
-    return x * c - y * s, y * c + x * s
+    """`rotate` on separate components x, y (..., N), rot (..., ROTATION_DIM) whose leading axes broadcast to theirs:
+    (c x - s y, c y + s x), the same floating-point operations. For large tensors: a broadcast whose operand varies
+    along a trailing axis of 2 (the sin terms of `rotate`) took ~8-9 ns per element in onnxruntime, against ~1 ns
+    for these, whose operands are constant along the points (README "Session 22")."""
+    return _rotated_parts(x, y, rot, 1)
 
 
 def rotate_inv_parts(x: Tensor, y: Tensor, rot: Tensor) -> tuple[Tensor, Tensor]:
     """`rotate_inv` on separate components (`rotate_parts`): (c x + s y, c y - s x)."""
-    c, s = rot[..., :1], rot[..., 2:3]
-    return x * c + y * s, y * c - x * s
+    return _rotated_parts(x, y, rot, 2)
 
 
 def _origin_parts(x: Tensor, origin: Tensor, rot: Tensor) -> tuple[Tensor, Tensor]:
@@ -91,7 +100,7 @@ def _origin_parts(x: Tensor, origin: Tensor, rot: Tensor) -> tuple[Tensor, Tenso
 def to_frame(x: Tensor, y: Tensor, origin: Tensor, rot: Tensor) -> Tensor:
     """Scene-frame coordinates x, y (..., N) of N points per frame -> (..., N, 2) in the frame at origin (..., 2)
     with rotation rot (..., ROTATION_DIM), whose leading axes broadcast to x's: `rotate_inv(p - origin, rot)`'s
-    floating-point operations on separate components (`rotate_parts`)."""
+    floating-point operations on separate components (`rotate_inv_parts`)."""
     ox, oy = _origin_parts(x, origin, rot)
     return torch.stack(rotate_inv_parts(x - ox, y - oy, rot), -1)
 

@@ -66,6 +66,28 @@ def test_crossing_trajectories_soft_intersection():
     assert tt.dist[0, 0, 0, 0].item() < 1e-5  # self pair
 
 
+def test_pair_features_keep_each_agents_acceleration_apart_in_both_frames():
+    """Agent 0 speeds up eastwards (a = (2, 0) m/s^2), agent 1 brakes northwards (a = (0, -1)): sigma(i <- j)[4:8] is
+    a_i then a_j in frame i, so a swap of the two, or of x and y, changes the figures (float64: exact differences)."""
+    k = torch.arange(1, STEPS + 1, dtype=torch.float64)[:, None] * DT  # seconds
+    east = (
+        torch.tensor([10.0, 0.0], dtype=torch.float64) * k + 0.5 * torch.tensor([2.0, 0.0], dtype=torch.float64) * k**2
+    )
+    start_1 = torch.tensor([20.0, -15.0], dtype=torch.float64)
+    north = (
+        start_1
+        + torch.tensor([0.0, 10.0], dtype=torch.float64) * k
+        + 0.5 * torch.tensor([0.0, -1.0], dtype=torch.float64) * k**2
+    )
+    traj = torch.stack([east, north])[None, :, None]  # (1, A, 1, T, 2)
+    origin = torch.stack([torch.zeros(2, dtype=torch.float64), start_1])[None]
+    rot = rotation(torch.tensor([[0.0, math.pi / 2]], dtype=torch.float64))
+    feat = topo.traj_traj(topo.kinematics(traj, origin, DT), rot).feat
+    # frame 0 (east): a_0 = (2, 0), a_1 = (0, -1); frame 1 (north, (x, y) -> (y, -x)): a_1 = (-1, 0), a_0 = (0, -2)
+    torch.testing.assert_close(feat[0, 0, 0, 1, 4:8], torch.tensor([2.0, 0.0, 0.0, -1.0], dtype=torch.float64))
+    torch.testing.assert_close(feat[0, 0, 1, 0, 4:8], torch.tensor([-1.0, 0.0, 0.0, -2.0], dtype=torch.float64))
+
+
 def test_stopped_vehicle_has_zero_motion_features():
     parked = torch.full((STEPS, 2), 3.0)
     traj = torch.stack([parked, _line((0.0, 0.0), (1.0, 0.0))])[None, :, None]
