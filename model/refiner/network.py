@@ -222,11 +222,12 @@ class SRefiner(nn.Module):
         if pose_edge is not None:
             tt_edge, pairs = tt_edge.unsqueeze(1), None  # (B, 1, A, A, D), same for every mode
         per_traj = leading_sizes(tl.feat)  # (B, A, K, M)
-        lane_in = torch.cat([tl.lanes_local.flatten(-2), tl.attr], -1)
-        lane = self.lane_enc(lane_in, per_traj if cfg.preselect_stride > 0 else None)  # L_k^(i), (B, A, K', M, D)
-        if self.tl_lambda is not None:
-            lane = lane + self.tl_lambda(tl.feat, per_traj)
-        tl_kv = self.tl_phi(lane, per_traj if cfg.preselect_stride > 0 or self.tl_lambda is not None else None)
+        lane_in = torch.cat([tl.lanes_local.flatten(-2), tl.attr], -1)  # (B, A, K', M, C)
+        per_lane = per_traj if cfg.preselect_stride > 0 else leading_sizes(lane_in)  # K' = K, or 1 (`traj_lane`)
+        lane = self.lane_enc(lane_in, per_lane)  # L_k^(i), (B, A, K', M, D)
+        if self.tl_lambda is not None:  # broadcast to every trajectory: (B, A, K, M, D)
+            lane, per_lane = lane + self.tl_lambda(tl.feat, per_traj), per_traj
+        tl_kv = self.tl_phi(lane, per_lane)
         tl_mask = tl.valid & (tl.dist <= cfg.tl_radius) & agent_mask[:, :, None, None]
         return Keys(tt_edge, tt_mask, tl_kv, tl_mask, pairs)
 
