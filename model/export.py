@@ -108,7 +108,7 @@ def export_onnx(
 # onnx-simplifier passes left out: the batched MatMul + Add -> Reshape + Gemm + Reshape rewrite adds five shape
 # nodes per linear layer on a rank >= 3 input (100 of the 888 nodes of refiner 0.6.0). Its one gain, the bias
 # inside the Gemm, comes from running the MLPs on 2-D rows instead (`model.nn.rows.on_rows`); skipping it without
-# that made a 64-agent refinement 8 % slower (README "Latency and throughput", session 8).
+# that made a 64-agent refinement 8 % slower (docs/latency_history.md, session 8).
 SKIPPED_SIMPLIFIER_PASSES = ("fuse_matmul_add_bias_into_gemm_batched",)
 
 

@@ -15,9 +15,9 @@ The batchers of both models share one `WorkerPool`: its executor, `workers x (1 
 and the registry of handed-over batches (what "every worker already has a batch" and the work ahead count), so
 the next batch already waits in the executor's queue when a worker finishes, and starts at once. With one slot
 per worker, a finished worker waited for the event loop to release its slot and form and hand over the next
-batch: p50 1.9-3.4 ms per batch under load, while other requests' callbacks ran first (session 19, README
-"Latency"). A handed-over batch counts as queued (queue limit, queue depth, queue time) until a worker starts
-it; its cost is measured from that start. A job that will miss its deadline only because of the wait for a
+batch: p50 1.9-3.4 ms per batch under load, while other requests' callbacks ran first (session 19,
+docs/latency_history.md). A handed-over batch counts as queued (queue limit, queue depth, queue time) until a
+worker starts it; its cost is measured from that start. A job that will miss its deadline only because of the wait for a
 worker is still run (the worker drops only jobs whose deadline has passed).
 
 Admission (service.cost.CostModel, fitted on the batches actually run): a request is refused with

@@ -54,7 +54,7 @@ class ServiceConfig:
     worker_nice: the inference threads run this much nicer than the process (its nice value + this, at most 19;
         Linux), so that the event loop, which accepts, decodes and answers every request, is not left waiting
         for a core behind them; 0 = the same priority. On a machine shared with other busy processes this also
-        lowers the inference threads' share against those (README "Latency and throughput", session 21). Model
+        lowers the inference threads' share against those (docs/latency_history.md, session 21). Model
         loading and warm-up run on these threads too, and onnxruntime's intra-op threads inherit their value.
     """
 
@@ -65,7 +65,7 @@ class ServiceConfig:
     intra_op_threads: int = 1
     inter_op_threads: int = 1
     inference_workers: int = 2  # fastest measured on the 2-core reference machine (README "Latency")
-    max_batch_scenes: int = 4  # p99 lower than with 32 at the same throughput (README "Session 19")
+    max_batch_scenes: int = 4  # p99 lower than with 32 at the same throughput (docs/latency_history.md, session 19)
     max_batch_agents: int = 256
     max_batch_padding: float = 0.1
     max_queue_delay_ms: float = 2.0
@@ -89,7 +89,7 @@ class ServiceConfig:
     lane_cache: int = 256
     max_connection_age_s: float = 300.0
     max_connection_age_grace_s: float = 30.0
-    worker_nice: int = 10  # 2-core machine: histogram / client 0.85-0.86 against 0.76-0.78 at 0 (README)
+    worker_nice: int = 10  # 2-core machine: histogram / client 0.85-0.86, 0.76-0.78 at 0 (docs/latency_history.md)
 
     def __post_init__(self) -> None:
         _check(0 <= self.port <= 65535, "port must be in 0..65535")

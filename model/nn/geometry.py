@@ -79,7 +79,7 @@ def rotate_parts(x: Tensor, y: Tensor, rot: Tensor) -> tuple[Tensor, Tensor]:
     """`rotate` on separate components x, y (..., N), rot (..., ROTATION_DIM) whose leading axes broadcast to theirs:
     (c x - s y, c y + s x), the same floating-point operations. For large tensors: a broadcast whose operand varies
     along a trailing axis of 2 (the sin terms of `rotate`) took ~8-9 ns per element in onnxruntime, against ~1 ns
-    for these, whose operands are constant along the points (README "Session 22")."""
+    for these, whose operands are constant along the points (docs/latency_history.md, session 22)."""
     return _rotated_parts(x, y, rot, 1)
 
 

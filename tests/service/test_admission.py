@@ -242,14 +242,14 @@ def test_open_loop_overload_keeps_goodput_refuses_fast_and_recovers(make_server)
     r = asyncio.run(run_open_loop(target, requests, rate=100.0, duration_s=3.0, timeout_s=0.5, recovery_s=2.0))
     assert metric("srefiner_rejections_total", reason="overload") > before + 50  # sustained overload detected
     capacity = 1 / 0.02
-    assert r["goodput_scenes_per_s"] >= 0.8 * capacity * 0.9, r  # 10 % for the fixture model's own time
-    assert r["codes"].get("OK", 0) + r["refused_latency_ms"]["n"] >= 0.9 * r["sent"], r  # few client timeouts
-    assert r["refused_latency_ms"]["p50"] < 10, r
+    assert r["goodput_scenes_per_s"] >= 0.8 * capacity * 0.9, str(r)  # 10 % for the fixture model's own time
+    assert r["codes"].get("OK", 0) + r["refused_latency_ms"]["n"] >= 0.9 * r["sent"], str(r)  # few client timeouts
+    assert r["refused_latency_ms"]["p50"] < 10, str(r)
     # the first ~0.3 s may queue up to the burst limit (250 ms); after that the overload limit holds (100 ms)
     # (with the burst limit alone the queue would stand at ~250 ms and the p50 would exceed 250 ms)
-    assert r["ok_latency_ms"]["p50"] < 0.1 * 1e3 + 60, r  # overload limit plus one batch (+ slack)
-    assert r["ok_latency_ms"]["p99"] < 0.25 * 1e3 + 100, r  # burst limit plus one batch (+ slack)
-    assert r["recovery"]["recovered_after_s"] < 2.0 and r["recovery"]["ok"] > 0, r
+    assert r["ok_latency_ms"]["p50"] < 0.1 * 1e3 + 60, str(r)  # overload limit plus one batch (+ slack)
+    assert r["ok_latency_ms"]["p99"] < 0.25 * 1e3 + 100, str(r)  # burst limit plus one batch (+ slack)
+    assert r["recovery"]["recovered_after_s"] < 2.0 and r["recovery"]["ok"] > 0, str(r)
 
 
 def test_a_burst_on_an_idle_server_is_queued_not_shed(make_server):
