@@ -17,8 +17,8 @@ the next batch already waits in the executor's queue when a worker finishes, and
 per worker, a finished worker waited for the event loop to release its slot and form and hand over the next
 batch: p50 1.9-3.4 ms per batch under load, while other requests' callbacks ran first (session 19,
 docs/latency_history.md). A handed-over batch counts as queued (queue limit, queue depth, queue time) until a
-worker starts it; its cost is measured from that start. A job that will miss its deadline only because of the wait for a
-worker is still run (the worker drops only jobs whose deadline has passed).
+worker starts it; its cost is measured from that start. A job that will miss its deadline only because of the
+wait for a worker is still run (the worker drops only jobs whose deadline has passed).
 
 Admission (service.cost.CostModel, fitted on the batches actually run): a request is refused with
 DEADLINE_EXCEEDED only when work is queued or running ahead of it and that work plus its own estimated cost

@@ -4,8 +4,8 @@ Iteration i of `SRefiner.forward` reads only the modes, the scene and iterations
 `iter_embed` and the shared modules), so a network that stops after N iterations computes Y_1 .. Y_N bit for bit
 as the original does. And since the training loss covers every iteration's output, the cut is itself a trained
 refiner (how good is measured, not assumed: docs/refiner_history.md, refiner 0.9.0). Kept: every tensor except
-the stages of iterations N+1 .. I (`stages.<it * segments + s>`; with shared stages every stage stays) and the rows of
-`iter_embed` beyond N. The config is the original's with `iters` = N; the meta keeps the original's training
+the stages of iterations N+1 .. I (`stages.<it * segments + s>`; with shared stages every stage stays) and the rows
+of `iter_embed` beyond N. The config is the original's with `iters` = N; the meta keeps the original's training
 record (run config, epoch, step, time, lineage) and adds the cut (`truncated`, composed over repeated cuts), so the
 sidecar of an export still names the run the weights came from. Export it as it is, or fine-tune it with
 `srefiner train-refiner --set init_checkpoint=<it> --set iters=N` (the training configuration has its own `iters`).

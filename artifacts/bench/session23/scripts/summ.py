@@ -1,8 +1,8 @@
-"""summ.py OUT: the summaries cpu.sh prints, recomputed from its saved files (OUT.json, .t0/.t1, .s0/.s1, .client, .metrics)."""
+"""summ.py OUT: what cpu.sh prints after its run (it calls this), from the files it saved (OUT.json, .t0/.t1, .s0/.s1, .client, .metrics)."""
 import sys
 
-def block0():
-    import json,sys
+def threads_and_cpu():
+    import json
     o=sys.argv[1]; r=json.load(open(o+'.json')); n=r['throughput_scenes_per_s']*r['wall_s']
     a={l.split()[0]:(l.split()[1],int(l.split()[2])) for l in open(o+'.t0')}
     b={l.split()[0]:(l.split()[1],int(l.split()[2])) for l in open(o+'.t1')}
@@ -18,27 +18,22 @@ def block0():
     print('server ms/scene %.3f'%(tot*10/n), {k:round(v*10/n,3) for k,v in sorted(agg.items(),key=lambda x:-x[1]) if v})
     u,s=open(o+'.client').read().split()[-2:]
     st0=list(map(int,open(o+'.s0').read().split()[1:])); st1=list(map(int,open(o+'.s1').read().split()[1:])); d=[y-x for x,y in zip(st0,st1)]; print('machine idle %.1f%%'%(100*(d[3]+d[4])/sum(d)))
-    import re
     for l in open(o+'.metrics'):
         if l.startswith('srefiner_inference_seconds_sum') or l.startswith('srefiner_inference_seconds_count'): print(l.strip())
     print('client ms/scene (incl. setup) %.3f'%((float(u)+float(s))*1000/n))
 
-def block1():
-    import sys,re,collections
+def histogram_means():
+    import re
     o=sys.argv[1]
-    h=collections.defaultdict(dict); s={}; c={}
+    s={}; c={}
     for l in open(o+'.metrics'):
         m=re.match(r'(srefiner_(?:queue_time|inference|scene_latency|request_latency)_seconds)_(bucket|sum|count)\{(.*)\} (\S+)',l)
         if not m: continue
         n,k,lab,v=m.groups(); v=float(v)
-        if k=='bucket':
-            le=re.search(r'le="([^"]+)"',lab).group(1); key=n+'|'+re.sub(r',?le="[^"]+"','',lab)
-            h[key][le]=h[key].get(le,0)+v
-        elif k=='sum': s[n+'|'+lab]=s.get(n+'|'+lab,0)+v
-        else: c[n+'|'+lab]=c.get(n+'|'+lab,0)+v
+        if k=='sum': s[n+'|'+lab]=s.get(n+'|'+lab,0)+v
+        elif k=='count': c[n+'|'+lab]=c.get(n+'|'+lab,0)+v
     for k in sorted(s):
         if c[k]: print('%-70s mean %.2f ms n %d'%(k[:70],s[k]/c[k]*1e3,c[k]))
 
-block0()
-
-block1()
+threads_and_cpu()
+histogram_means()
