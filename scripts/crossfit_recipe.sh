@@ -9,8 +9,8 @@
 #            of its epoch ends 33-40 averaged (`srefiner average-baseline`) into RUNS/s2/fold_FOLD/avg.pt
 #   stage 3: 10 epochs from that average, lr 1.5e-4, warm-up 500, end-point regression weight 1; the weights of
 #            its epoch ends 7-10 averaged into RUNS/fold_FOLD.pt, the fold baseline.
-# Each stage is one `srefiner crossfit --fold FOLD` run: it validates on 1,000 held-out scenes after every
-# epoch, and after its last epoch predicts the whole held-out fold (RUNS/sN/fold_FOLD/oof.json, modes in
+# Each stage is one `srefiner crossfit --fold FOLD` run: it validates on a seeded 1,000 of the held-out scenes after
+# every epoch, and after its last epoch predicts the whole held-out fold (RUNS/sN/fold_FOLD/oof.json, modes in
 # RUNS/sN/pred; the fold that finishes a stage last also writes RUNS/sN/crossfit.json, with the shipped baseline's
 # validation figures). Run it again after an interruption: finished stages are skipped (their oof.json exists),
 # an unfinished one resumes exactly from its last.pt. Folds run in parallel processes, one core each.
@@ -38,10 +38,10 @@ stage() {  # stage N INIT(or -) EPOCHS LR [--set ...]
 }
 
 average() {  # average RUN_DIR FIRST LAST OUT: the weights of RUN_DIR's epoch ends FIRST..LAST
-    local d=$1 first=$2 last=$3 out=$4
+    local d=$1 first=$2 last=$3 out=$4 e files=()
     [[ -f $out ]] && return 0
-    "$SREFINER" average-baseline $(seq -f "$d/epoch_%g.pt" "$first" "$last") --meta-from "$d/last.pt" \
-        --out "$out" --threads "$THREADS"
+    for ((e = first; e <= last; e++)); do files+=("$d/epoch_$e.pt"); done
+    "$SREFINER" average-baseline "${files[@]}" --meta-from "$d/last.pt" --out "$out" --threads "$THREADS"
 }
 
 stage 1 - 16 0.001 --set final_weight=0

@@ -1,13 +1,15 @@
 """Pack what the next session needs to resume runs/crossfit3 exactly into artifacts/crossfit3_wip/ (same layout).
 
-Per fold: every stage's config.json, log.jsonl and oof.json (a finished stage's oof.json is what makes
-scripts/crossfit_recipe.sh skip it); the unfinished stage's last.pt with its training state (exact resume);
-the checkpoint that stage was started from (`--init-from`, read again at resume for its network config and
-lineage), without training state; epoch_E.pt files inside an averaging window (stage 2: 33-40, stage 3: 7-10);
-RUNS/sN/folds.json and crossfit.json; and the non-progress-bar lines of RUNS/fold_F.log. Run from the repository root:
+Every stage's folds.json, crossfit.json and, per fold, config.json, log.jsonl and oof.json (a finished stage's
+oof.json is what makes scripts/crossfit_recipe.sh skip it); per fold, the inputs of its first missing output: the
+unfinished stage's last.pt with its training state (exact resume), its epoch_E.pt files inside the averaging window
+(stage 2: 33-40, stage 3: 7-10) and the checkpoint it started from (`--init-from`, read again at resume for its
+network config and lineage) without training state; or what a missing average reads; or the finished fold_F.pt;
+and the lines of RUNS/fold_F.log that are not progress bars. Run from the repository root:
     .venv/bin/python artifacts/bench/session24/scripts/pack_wip.py
 Resume (next session): mkdir -p runs && cp -r artifacts/crossfit3_wip runs/crossfit3 (unless runs/crossfit3 is
-still here, which is newer), then scripts/crossfit_recipe.sh F 1 for F in 0 1 2, one process each.
+still here, which is newer), then for F in 0 1 2:
+    nohup nice -n 19 scripts/crossfit_recipe.sh F 1 >> runs/crossfit3/fold_F.log 2>&1 &
 """
 
 import shutil
@@ -16,45 +18,71 @@ from pathlib import Path
 from model.harness import load_checkpoint, save_checkpoint
 
 SRC, DST = Path("runs/crossfit3"), Path("artifacts/crossfit3_wip")  # not .../runs/: .gitignore has runs/
-WINDOWS = {"s2": range(33, 41), "s3": range(7, 11)}
-INIT = {"s2": "s1/fold_{f}/last.pt", "s3": "s2/fold_{f}/avg.pt"}
 
 
-def weights_only(src: Path, dst: Path) -> None:
+def pack_fold(f: str) -> None:
+    """The inputs of fold f's first missing output (s1 -> s2 -> s2 average -> s3 -> fold_f.pt)."""
+    run = {n: SRC / f"s{n}" / f"fold_{f}" for n in (1, 2, 3)}
+    avg2, final = run[2] / "avg.pt", SRC / f"fold_{f}.pt"
+    done = {n: (run[n] / "oof.json").is_file() for n in (1, 2, 3)}
+    if final.is_file():
+        copy(final)
+    elif done[3]:  # stage 3 trained, its average missing
+        copy(run[3] / "last.pt", *window(run[3], 7, 10))
+    elif (run[3] / "last.pt").is_file():  # in stage 3
+        copy(run[3] / "last.pt", *window(run[3], 7, 10))
+        weights_only(avg2)
+    elif avg2.is_file():  # stage 3 not started
+        copy(avg2)
+    elif done[2]:  # stage 2 trained, its average missing
+        copy(run[2] / "last.pt", *window(run[2], 33, 40))
+    elif (run[2] / "last.pt").is_file():  # in stage 2
+        copy(run[2] / "last.pt", *window(run[2], 33, 40))
+        weights_only(run[1] / "last.pt")
+    elif done[1]:  # stage 2 not started
+        weights_only(run[1] / "last.pt")
+    elif (run[1] / "last.pt").is_file():  # in stage 1
+        copy(run[1] / "last.pt")
+
+
+def window(run: Path, first: int, last: int) -> list[Path]:
+    return [p for e in range(first, last + 1) if (p := run / f"epoch_{e}.pt").is_file()]
+
+
+def copy(*paths: Path) -> None:
+    for p in paths:
+        dst = DST / p.relative_to(SRC)
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(p, dst)
+
+
+def weights_only(src: Path) -> None:
+    """`src` without its training state (a stage's `--init-from`, read again at resume for config and lineage)."""
     ck = load_checkpoint(src)
     meta = {k: v for k, v in ck["meta"].items() if k != "train_state"}
-    save_checkpoint(dst, ck["config"], ck["state_dict"], meta)
+    save_checkpoint(DST / src.relative_to(SRC), ck["config"], ck["state_dict"], meta)
 
 
 def main() -> None:
     if DST.exists():
         shutil.rmtree(DST)
-    for stage in sorted(p for p in SRC.iterdir() if p.is_dir()):
-        for name in ("folds.json", "crossfit.json"):
-            if (stage / name).is_file():
-                (DST / stage.name).mkdir(parents=True, exist_ok=True)
-                shutil.copy2(stage / name, DST / stage.name / name)
-        for run in sorted(stage.glob("fold_*")):
-            out = DST / stage.name / run.name
-            out.mkdir(parents=True, exist_ok=True)
-            for name in ("config.json", "log.jsonl", "oof.json"):
-                if (run / name).is_file():
-                    shutil.copy2(run / name, out / name)
-            if (run / "oof.json").is_file():
-                continue  # finished: the next stage's init is packed with that stage
-            f = run.name.split("_")[1]
-            shutil.copy2(run / "last.pt", out / "last.pt")
-            for e in WINDOWS.get(stage.name, ()):
-                if (run / f"epoch_{e}.pt").is_file():
-                    shutil.copy2(run / f"epoch_{e}.pt", out / f"epoch_{e}.pt")
-            if stage.name in INIT:
-                init = INIT[stage.name].format(f=f)
-                weights_only(SRC / init, DST / init)
+    small = [
+        "folds.json",
+        "s*/folds.json",
+        "s*/crossfit.json",
+        "s*/fold_*/config.json",
+        "s*/fold_*/log.jsonl",
+        "s*/fold_*/oof.json",
+    ]
+    copy(*sorted(p for pattern in small for p in SRC.glob(pattern)))
+    for f in sorted({p.name.split("_")[1] for p in SRC.glob("s1/fold_*")}):
+        pack_fold(f)
     for log in sorted(SRC.glob("fold_*.log")):
         lines = log.read_text(errors="replace").replace("\r", "\n").splitlines()
-        kept = [ln for ln in lines if ln.strip() and "it/s" not in ln and "s/it" not in ln and "rec/s" not in ln
-                and "s/rec" not in ln and "?it" not in ln]
-        (DST / log.name).write_text("\n".join(kept) + "\n")
+        bars = ("it/s", "s/it", "rec/s", "s/rec", "?it")
+        (DST / log.name).write_text(
+            "\n".join(ln for ln in lines if ln.strip() and not any(b in ln for b in bars)) + "\n"
+        )
     total = sum(p.stat().st_size for p in DST.rglob("*") if p.is_file())
     print(f"{DST}: {total / 2**20:.1f} MiB")
 
