@@ -27,18 +27,16 @@ def pack_fold(f: str) -> None:
     done = {n: (run[n] / "oof.json").is_file() for n in (1, 2, 3)}
     if final.is_file():
         copy(final)
-    elif done[3]:  # stage 3 trained, its average missing
+    elif (run[3] / "last.pt").is_file():  # in stage 3, or trained with its average missing
         copy(run[3] / "last.pt", *window(run[3], 7, 10))
-    elif (run[3] / "last.pt").is_file():  # in stage 3
-        copy(run[3] / "last.pt", *window(run[3], 7, 10))
-        weights_only(avg2)
+        if not done[3]:
+            weights_only(avg2)
     elif avg2.is_file():  # stage 3 not started
         copy(avg2)
-    elif done[2]:  # stage 2 trained, its average missing
+    elif (run[2] / "last.pt").is_file():  # in stage 2, or trained with its average missing
         copy(run[2] / "last.pt", *window(run[2], 33, 40))
-    elif (run[2] / "last.pt").is_file():  # in stage 2
-        copy(run[2] / "last.pt", *window(run[2], 33, 40))
-        weights_only(run[1] / "last.pt")
+        if not done[2]:
+            weights_only(run[1] / "last.pt")
     elif done[1]:  # stage 2 not started
         weights_only(run[1] / "last.pt")
     elif (run[1] / "last.pt").is_file():  # in stage 1
