@@ -8,6 +8,8 @@ import json
 import sys
 from pathlib import Path
 
+from model.curves import epoch_records
+
 runs = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/crossfit3")
 KEYS = ("minJointADE", "minJointFDE", "minJointMR", "minJointMR_paper")
 print("| fold | stage | epochs | scenes | " + " | ".join(KEYS) + " |")
@@ -19,10 +21,11 @@ for fold in range(3):
             r = json.loads((d / "oof.json").read_text())
             h, what = r["held_out"], f"{r['epochs']} (held-out fold)"
         elif (d / "log.jsonl").is_file():
-            ep = [json.loads(x) for x in (d / "log.jsonl").read_text().splitlines() if '"kind": "epoch"' in x]
-            if not ep:
+            try:
+                last = epoch_records(d)[-1]
+            except SystemExit:  # no validated epoch yet
                 continue
-            h, what = ep[-1], f"{ep[-1]['epoch']} so far (monitor)"
+            h, what = last, f"{last['epoch']} so far (monitor)"
         else:
             continue
         vals = " | ".join(f"{h[k]:.4f}" for k in KEYS)
