@@ -77,8 +77,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--fold",
         type=int,
         default=None,
-        help="run only this fold (folds can run in parallel processes); the summary and the validation "
-        "modes are written by the run that finds every fold done",
+        help="run (or, with --from-checkpoints, predict) only this fold (folds can run in parallel processes); "
+        "the summary and the validation modes are written by the run that finds every fold done",
     )
     p.add_argument(
         "--from-checkpoints",
@@ -126,20 +126,49 @@ def run_fold(args: argparse.Namespace, folds: list[list[str]], f: int) -> None:
 
 
 def predict_from_checkpoints(args: argparse.Namespace, src: Path) -> int:
-    """Out-of-fold modes from committed fold baselines: `src/folds.json` and `src/fold_F.pt`."""
+    """Out-of-fold modes from committed fold baselines: `src/folds.json` and `src/fold_F.pt`.
+
+    Every fold, or only `args.fold` (folds can be predicted in parallel processes, or each as soon as its
+    baseline exists). Each predicted fold leaves `pred_dir/fold_F.json` (its checkpoint and held-out metrics); the
+    run that finds every fold's record from `src` also writes the served baseline's validation modes.
+    """
     from model.baseline.predict import predict_recordings
 
     folds_file = src / "folds.json"
     if not folds_file.is_file():
         raise SystemExit(f"--from-checkpoints {src}: no folds.json")
     folds = json.loads(folds_file.read_text())
-    for f, held_out in enumerate(folds):
+    if args.fold is not None and not 0 <= args.fold < len(folds):
+        raise SystemExit(f"--fold {args.fold}: {folds_file} has folds 0..{len(folds) - 1}")
+    todo = [args.fold] if args.fold is not None else list(range(len(folds)))
+    for f in todo:  # every checkpoint checked before the first prediction starts
+        if not (src / f"fold_{f}.pt").is_file():
+            raise SystemExit(f"--from-checkpoints {src}: no fold_{f}.pt for fold {f}")
+    args.pred_dir.mkdir(parents=True, exist_ok=True)
+    for f in todo:
         ckpt = src / f"fold_{f}.pt"
-        if not ckpt.is_file():
-            raise SystemExit(f"--from-checkpoints {src}: no {ckpt.name} for fold {f}")
-        print(json.dumps({"fold": f, "held_out": predict_recordings(ckpt, held_out, args, args.pred_dir)}))
+        record = {
+            "fold": f,
+            "checkpoint": str(ckpt),
+            "held_out": predict_recordings(ckpt, folds[f], args, args.pred_dir),
+        }
+        (args.pred_dir / f"fold_{f}.json").write_text(json.dumps(record, indent=2))
+        print(json.dumps(record))
+    missing = [f for f in range(len(folds)) if not _predicted(args.pred_dir, src, f)]
+    if missing:
+        print(
+            f"folds {missing} not predicted into {args.pred_dir} yet: the run that finds every fold predicted "
+            "writes the validation modes"
+        )
+        return 0
     print(json.dumps({"validation": validation_modes(args)}))
     return 0
+
+
+def _predicted(pred_dir: Path, src: Path, fold: int) -> bool:
+    """Whether pred_dir holds fold `fold`'s held-out modes from src/fold_F.pt (its `fold_F.json` record)."""
+    record = pred_dir / f"fold_{fold}.json"
+    return record.is_file() and json.loads(record.read_text()).get("checkpoint") == str(src / f"fold_{fold}.pt")
 
 
 def validation_modes(args: argparse.Namespace) -> dict:

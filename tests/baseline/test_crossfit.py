@@ -47,7 +47,7 @@ def test_bad_fold_counts_are_refused(recs, k, match):
         fold_split(recs, k)
 
 
-def test_crossfit_end_to_end_on_two_locations_of_fixture_scenes(data_root, tmp_path):
+def test_crossfit_end_to_end_on_two_locations_of_fixture_scenes(data_root, tmp_path, capsys):
     """k = 2 fold baselines (tiny), each predicting the recordings it never saw; the summary names both."""
     import json
     import shutil
@@ -101,3 +101,32 @@ def test_crossfit_end_to_end_on_two_locations_of_fixture_scenes(data_root, tmp_p
         "vehicle_tracks_001.npz",
         "vehicle_tracks_001.npz",
     ]
+
+    # the same folds predicted again from checkpoints, one fold per call and out of order (as each fold baseline
+    # finishes): every call predicts only its fold and records it; the held-out figures match the training run's
+    ckpts = tmp_path / "ckpts"
+    ckpts.mkdir()
+    shutil.copy(out / "folds.json", ckpts / "folds.json")
+    for f in range(2):
+        shutil.copy(out / f"fold_{f}" / "last.pt", ckpts / f"fold_{f}.pt")
+    again = tmp_path / "pred_again"
+    base = [a for a in argv if a not in ("--out", str(out), "--pred-dir", str(pred))]
+    base += ["--from-checkpoints", str(ckpts), "--pred-dir", str(again)]
+    capsys.readouterr()
+    assert main([*base, "--fold", "1"]) == 0
+    assert "folds [0] not predicted" in capsys.readouterr().out  # no validation modes yet
+    assert sorted(p.name for p in again.glob("fold_*.json")) == ["fold_1.json"]
+    assert sorted(str(p.relative_to(again)) for p in again.rglob("*.npz")) == sorted(
+        f"{r}.npz" for r in summary["folds"][1]["held_out_recordings"]
+    )
+    assert main([*base, "--fold", "0"]) == 0
+    assert '{"validation": ' in capsys.readouterr().out  # the run that completes the folds writes them
+    assert sorted(p.relative_to(again) for p in again.rglob("*.npz")) == sorted(
+        p.relative_to(pred) for p in pred.rglob("*.npz")
+    )
+    for f in range(2):
+        record = json.loads((again / f"fold_{f}.json").read_text())
+        assert record["checkpoint"] == str(ckpts / f"fold_{f}.pt")
+        assert record["held_out"] == pytest.approx(summary["folds"][f]["held_out"])
+    with pytest.raises(SystemExit, match="has folds 0..1"):
+        main([*base, "--fold", "2"])
