@@ -138,23 +138,18 @@ def predict_from_checkpoints(args: argparse.Namespace, src: Path) -> int:
     if not folds_file.is_file():
         raise SystemExit(f"--from-checkpoints {src}: no folds.json")
     folds = json.loads(folds_file.read_text())
-    if args.fold is not None and not 0 <= args.fold < len(folds):
-        raise SystemExit(f"--fold {args.fold}: {folds_file} has folds 0..{len(folds) - 1}")
-    todo = [args.fold] if args.fold is not None else list(range(len(folds)))
+    todo = _folds_to_run(args.fold, len(folds), str(folds_file))
+    ckpts = [src / f"fold_{f}.pt" for f in range(len(folds))]
     for f in todo:  # every checkpoint checked before the first prediction starts
-        if not (src / f"fold_{f}.pt").is_file():
-            raise SystemExit(f"--from-checkpoints {src}: no fold_{f}.pt for fold {f}")
+        if not ckpts[f].is_file():
+            raise SystemExit(f"--from-checkpoints {src}: no {ckpts[f].name} for fold {f}")
     args.pred_dir.mkdir(parents=True, exist_ok=True)
     for f in todo:
-        ckpt = src / f"fold_{f}.pt"
-        record = {
-            "fold": f,
-            "checkpoint": str(ckpt),
-            "held_out": predict_recordings(ckpt, folds[f], args, args.pred_dir),
-        }
+        held_out = predict_recordings(ckpts[f], folds[f], args, args.pred_dir)
+        record = {"fold": f, "checkpoint": str(ckpts[f]), "held_out": held_out}
         (args.pred_dir / f"fold_{f}.json").write_text(json.dumps(record, indent=2))
         print(json.dumps(record))
-    missing = [f for f in range(len(folds)) if not _predicted(args.pred_dir, src, f)]
+    missing = [f for f, ckpt in enumerate(ckpts) if not _predicted(args.pred_dir / f"fold_{f}.json", ckpt)]
     if missing:
         print(
             f"folds {missing} not predicted into {args.pred_dir} yet: the run that finds every fold predicted "
@@ -165,10 +160,19 @@ def predict_from_checkpoints(args: argparse.Namespace, src: Path) -> int:
     return 0
 
 
-def _predicted(pred_dir: Path, src: Path, fold: int) -> bool:
-    """Whether pred_dir holds fold `fold`'s held-out modes from src/fold_F.pt (its `fold_F.json` record)."""
-    record = pred_dir / f"fold_{fold}.json"
-    return record.is_file() and json.loads(record.read_text()).get("checkpoint") == str(src / f"fold_{fold}.pt")
+def _predicted(record: Path, ckpt: Path) -> bool:
+    """Whether a fold's record (`pred_dir/fold_F.json`) says its held-out modes came from `ckpt`."""
+    return record.is_file() and json.loads(record.read_text()).get("checkpoint") == str(ckpt)
+
+
+def _folds_to_run(fold: int | None, k: int, source: str) -> list[int]:
+    """The folds one call runs: `fold` (`--fold`) alone, or all k; a fold outside 0..k-1 is refused (source: where
+    k comes from, for the message)."""
+    if fold is None:
+        return list(range(k))
+    if not 0 <= fold < k:
+        raise SystemExit(f"--fold {fold}: {source} has folds 0..{k - 1}")
+    return [fold]
 
 
 def validation_modes(args: argparse.Namespace) -> dict:
@@ -189,12 +193,11 @@ def crossfit_main(args: argparse.Namespace) -> int:
     torch.set_num_threads(train_config(args).num_threads)
     if args.from_checkpoints is not None:
         return predict_from_checkpoints(args, args.from_checkpoints)
-    if args.fold is not None and not 0 <= args.fold < args.folds:
-        raise SystemExit(f"--fold {args.fold}: expected 0..{args.folds - 1}")
+    todo = _folds_to_run(args.fold, args.folds, f"--folds {args.folds}")
     folds = fold_split(train_recordings(args.data_root), args.folds)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "folds.json").write_text(json.dumps(folds, indent=2))
-    for f in [args.fold] if args.fold is not None else range(args.folds):
+    for f in todo:
         if not (args.out / f"fold_{f}" / "oof.json").exists():
             run_fold(args, folds, f)
     missing = [f for f in range(args.folds) if not (args.out / f"fold_{f}" / "oof.json").exists()]
