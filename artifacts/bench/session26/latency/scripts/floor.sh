@@ -1,16 +1,13 @@
 #!/bin/bash
-# floor.sh OUT CMD...: start server CMD (it prints "listening" when ready), run the issue's load test against port
-# 50072 for $DUR s (default 20), and write OUT.json (load test) and OUT.cpu (server CPU seconds during the load
-# test, from /proc/PID/stat utime + stime; the client's from /usr/bin/time). Session 26, issue 14.
-cd /work/main; source .venv/bin/activate
+# floor.sh OUT CMD...: server CMD (it prints "listening" when ready) under the issue's load test against port 50072
+# for $DUR s (default 20; `under_load.sh`) -> OUT.json (load test), OUT.txt (one line: requests/s, p50, p99, server CPU
+# per request from /proc/PID/stat utime + stime over the load test, the client's from /usr/bin/time). Session 26.
+source "$(dirname "$0")/under_load.sh"
 OUT=$1; shift
-PYTHONPATH=/work/main "$@" > $OUT.srv.log 2>&1 & P=$!
-for i in $(seq 1 240); do grep -q "listening\|serving\|SERVING" $OUT.srv.log && break; sleep 0.5; done; sleep 1
+under_load $OUT ${DUR:-20} "$@"
 tick=$(getconf CLK_TCK); cpu() { awk '{print $14 + $15}' /proc/$P/stat; }
 c0=$(cpu)
-/usr/bin/time -f "%U %S" -o $OUT.client srefiner loadtest --target 127.0.0.1:50072 --concurrency 8 \
-    --duration ${DUR:-20} --scenes-per-request 1 --data-root /tmp/val_root \
-    --recording DR_USA_Roundabout_FT/vehicle_tracks_008 --report $OUT.json > $OUT.log 2>&1
+wait $C
 c1=$(cpu)
 kill -TERM $P; wait $P
 python3 -c "

@@ -4,7 +4,7 @@
 # and /proc per-thread CPU over the same 10 s -> OUT.strace, OUT.threads. Session 26.
 source "$(dirname "$0")/under_load.sh"
 OUT=$1
-under_load $OUT
+under_load $OUT 25
 sleep 9
 snap() { for t in /proc/$P/task/*; do echo "$(basename $t) $(cat $t/comm | tr ' ' _) $(awk '{print $14+$15}' $t/stat)"; done; }
 snap > $OUT.t0; r0=$(curl -s http://127.0.0.1:9475/metrics | awk '/^srefiner_requests_total/ {s+=$2} END {print s}')
