@@ -142,6 +142,10 @@ class TrainConfig(TrainSettings):
     augment_prob: float = 0.0
     augment_speed_std: float = 0.08
     augment_heading_std: float = 0.05
+    # Per training scene, the probability that the whole scene (history, future, lanes and its modes) is mirrored
+    # about the scene frame's y axis (`model.refiner.data.mirror_scenes`): twice the scenes' geometry from the same
+    # recordings; validation is never mirrored.
+    mirror_prob: float = 0.0
     # Per real agent, the probability that its observed history is hidden (only the present step kept) in a
     # training batch, so that requests without history are refined as well (validation keeps all history).
     history_dropout: float = 0.0
@@ -188,6 +192,10 @@ class TrainConfig(TrainSettings):
             )
         if not 0.0 <= self.mix_prob <= 1.0 or (self.mix_prob > 0 and not self.mix_pred_dir):
             raise ValueError(f"mix_prob {self.mix_prob} needs 0 <= mix_prob <= 1 and a mix_pred_dir")
+        if not 0.0 <= self.mirror_prob <= 1.0:
+            raise ValueError(f"mirror_prob must be in [0, 1], got {self.mirror_prob}")
+        if self.mirror_prob > 0 and self.model.mode_embed_dim > 0:
+            raise ValueError("mirror_prob > 0 cannot mirror a forecaster's per-mode embeddings (mode_embed_dim > 0)")
         if not 0.0 <= self.physics_prob <= 1.0:
             raise ValueError(f"physics_prob must be in [0, 1], got {self.physics_prob}")
         if not 0.0 <= self.degraded_prob <= 1.0 or (self.degraded_prob > 0 and not self.degraded_pred_dir):

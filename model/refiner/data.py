@@ -14,6 +14,7 @@ Any forecaster can feed the refiner by writing these files with `save_prediction
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -118,6 +119,45 @@ def gt_noise_modes(batch: SceneBatch, k: int, sigma: float, rng: np.random.Gener
     base = np.where(last[..., None] >= 0, held, batch.pose[:, :, None, :2])
     drift = rng.normal(0.0, sigma, size=(b, a, k, 1, 2)) * np.linspace(0.1, 1.0, steps)[:, None]
     return (base[:, :, None] + drift).astype(np.float32)
+
+
+def mirror_scenes(
+    batch: SceneBatch, modes: np.ndarray, prob: float, rng: np.random.Generator
+) -> tuple[SceneBatch, np.ndarray]:
+    """Mirror-image copies of whole scenes about the scene frame's y axis (training augmentation): with probability
+    `prob` per scene, x -> -x of every position (history, present pose, future, lanes, modes) and heading
+    psi -> pi - psi, so the scene stays physically consistent (lane attributes carry no handedness; lane point order,
+    i.e. the direction of travel, is kept). Distances, hence every metric, are unchanged.
+
+    Args:
+        batch: padded scenes (scene frame); modes: (B, A, K, T, 2) their initial modes, same frame.
+    Returns:
+        (batch, modes) with the chosen scenes mirrored (copies; the rest unchanged).
+    """
+    on = rng.random(len(batch.pose)) < prob
+    if not on.any():
+        return batch, modes
+    sign = np.where(on, -1.0, 1.0).astype(np.float32)
+
+    def flip_x(x: np.ndarray) -> np.ndarray:
+        shape = (-1,) + (1,) * (x.ndim - 1)
+        return np.concatenate([x[..., :1] * sign.reshape(shape), x[..., 1:]], -1).astype(x.dtype)
+
+    def flip_psi(psi: np.ndarray) -> np.ndarray:
+        shape = (-1,) + (1,) * (psi.ndim - 1)
+        flipped = np.arctan2(np.sin(psi), -np.cos(psi))  # pi - psi, wrapped to (-pi, pi]
+        return np.where(on.reshape(shape), flipped, psi).astype(psi.dtype)
+
+    pose = np.concatenate([flip_x(batch.pose[..., :2]), flip_psi(batch.pose[..., 2:])], -1)
+    out = replace(
+        batch,
+        hist_xy=flip_x(batch.hist_xy),
+        pose=pose,
+        fut_xy=flip_x(batch.fut_xy),
+        fut_psi=flip_psi(batch.fut_psi),
+        lanes=flip_x(batch.lanes),
+    )
+    return out, flip_x(modes)
 
 
 def perturb_modes(

@@ -28,7 +28,7 @@ from model.data.scene import SceneBatch, collate, hide_history
 from model.harness import Dist, Harness, close_distributed, init_distributed, lineage_of, load_checkpoint, shard
 from model.physics import predict_physics
 from model.refiner.config import RefinerConfig, TrainConfig, config_to_dict, refiner_config_from_dict
-from model.refiner.data import Predictions, gt_noise_modes, perturb_modes
+from model.refiner.data import Predictions, gt_noise_modes, mirror_scenes, perturb_modes
 from model.refiner.loss import distill_loss, refinement_loss
 from model.refiner.network import SRefiner
 
@@ -220,7 +220,10 @@ class RefinerTask:
             hide = self.modes.rng.random(batch.agent_mask.shape) < self.cfg.history_dropout
             batch = hide_history(batch, hide)
         emb = self.modes.preds.embeds(ids, batch.pose.shape[1]) if self.cfg.model.mode_embed_dim > 0 else None
-        return batch, self.modes(batch, ids, augment), emb
+        modes = self.modes(batch, ids, augment)
+        if augment and self.cfg.mirror_prob > 0:
+            batch, modes = mirror_scenes(batch, modes, self.cfg.mirror_prob, self.modes.rng)
+        return batch, modes, emb
 
     @torch.no_grad()
     def validate(self) -> dict[str, float]:

@@ -4,9 +4,13 @@
 # (session 15's eval_cand.sh plus --forecaster-dir). Files under $EVAL_DIR (default /tmp/s17); this machine's
 # paths (/work/main, /tmp/val_root = the 13 validation recordings, /tmp/s16/fold0_export = `srefiner export
 # --baseline-ckpt artifacts/crossfit/fold_0.pt --out DIR --version 0.0.1`). CORES="0 1" or "0" (default both).
+# CKPT may instead be a directory already holding refiner.onnx + baseline.onnx (and sidecars): evaluated as it is
+# (session 27, for a network `srefiner export` does not build).
 W=${EVAL_DIR:-/tmp/s17}; cd /work/main; CK=$1; N=$2; shift 2; MD=$W/m_$N; mkdir -p $MD
+if [ -d "$CK" ]; then MD=$CK; else
 .venv/bin/srefiner export --refiner-ckpt $CK --out $MD --version ${VERSION:-0.0.0} "$@" 2>&1 | tail -1
 cp artifacts/baseline.onnx artifacts/baseline.json $MD/
+fi
 E=".venv/bin/srefiner evaluate --data-root /tmp/val_root --threads 1 --model-dir $MD"
 read -r C0 C1 <<< "${CORES:-0 1}"; C1=${C1:-$C0}
 ( taskset -c $C0 $E --forecaster baseline --predictions $W/pred_$N.npz --report $W/e_${N}_baseline.json >/dev/null 2>&1
