@@ -10,4 +10,4 @@ cd "$(dirname "$0")/../../../.."
     --epochs ${EPOCHS:-20} --set iters=1 --set scale_head=false --set physics_prob=0.10 --set val_physics=true \
     --set lr=0.001 --set warmup_steps=500 --set pred_dir=.cache/predictions/oof3 \
     --set teacher_checkpoint=artifacts/refiner.pt --set distill_weight=5 --num-threads 2 --max-val-scenes 1000 \
-    --resume --out runs/tiny
+    --resume --out ${OUT:-runs/tiny}
