@@ -6,8 +6,9 @@
 # --baseline-ckpt artifacts/crossfit/fold_0.pt --out DIR --version 0.0.1`). CORES="0 1" or "0" (default both).
 # CKPT may instead be a directory already holding refiner.onnx + baseline.onnx (and sidecars): evaluated as it is
 # (session 27, for a network `srefiner export` does not build).
-W=${EVAL_DIR:-/tmp/s17}; cd /work/main; CK=$1; N=$2; shift 2; MD=$W/m_$N; mkdir -p $MD
+W=${EVAL_DIR:-/tmp/s17}; cd /work/main; CK=$1; N=$2; shift 2; MD=$W/m_$N; mkdir -p $W
 if [ -d "$CK" ]; then MD=$CK; else
+mkdir -p $MD
 .venv/bin/srefiner export --refiner-ckpt $CK --out $MD --version ${VERSION:-0.0.0} "$@" 2>&1 | tail -1
 cp artifacts/baseline.onnx artifacts/baseline.json $MD/
 fi
